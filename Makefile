@@ -12,7 +12,7 @@ $(VENV)/.installed: requirements.txt
 	touch $@
 
 run: $(VENV)/.installed
-	$(PY) gridworld.py
+	$(PY) rest.py --env-id DoorMaze-v0
 
 test: $(VENV)/.installed
 	$(PY) -m pytest -q tests

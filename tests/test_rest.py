@@ -1,0 +1,386 @@
+"""Tests of rest.py: Eq. 7, GAE, Algorithm 1's schedule, checkpoints, determinism, the CLI."""
+
+import json
+import math
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+import torch
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+import rest
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+
+errors_strategy = st.integers(2, 8).flatmap(lambda n: st.lists(
+    st.lists(st.floats(0, 50, allow_nan=False), min_size=3, max_size=3), min_size=n, max_size=n))
+
+
+# ----------------------------------------------------------------------------- Eq. 6 and 7
+@settings(max_examples=200, deadline=None)
+@given(errors_strategy, st.floats(0.01, 20), st.data())
+def test_eq7_lies_between_scaled_min_and_scaled_min_plus_log(errors, alpha, data):
+    """Eq. 7 is a soft minimum: alpha*min_j e_j <= r_i <= alpha*min_j e_j + log(N-1), and r_i <= alpha*mean_j e_j."""
+    errors = torch.tensor(errors, dtype=torch.float64)
+    i = data.draw(st.integers(0, errors.shape[0] - 1))
+    reward = rest.rest_reward(errors, i, alpha)
+    others = torch.cat([errors[:i], errors[i + 1:]])
+    scaled_min = alpha * others.min(0).values
+    assert torch.all(reward >= scaled_min - 1e-9)
+    assert torch.all(reward <= scaled_min + math.log(others.shape[0]) + 1e-9)
+    assert torch.all(reward <= alpha * others.mean(0) + 1e-9)
+
+
+@settings(max_examples=100, deadline=None)
+@given(errors_strategy, st.floats(0.01, 20), st.data())
+def test_skill_reward_never_depends_on_its_own_rnd(errors, alpha, data):
+    """Eq. 6/7 range over j != i only: changing skill i's RND errors leaves r_i unchanged."""
+    errors = torch.tensor(errors, dtype=torch.float64)
+    i = data.draw(st.integers(0, errors.shape[0] - 1))
+    changed = errors.clone()
+    changed[i] = torch.tensor(data.draw(st.lists(st.floats(0, 1e6), min_size=3, max_size=3)), dtype=torch.float64)
+    for hard_min in (False, True):
+        assert torch.equal(rest.rest_reward(errors, i, alpha, hard_min), rest.rest_reward(changed, i, alpha, hard_min))
+
+
+def test_eq7_stays_finite_for_huge_errors():
+    """The log-sum-exp form keeps Eq. 7 finite where exp(-alpha e) underflows to 0 for every j."""
+    errors = torch.tensor([[1e6, 1e20], [2e6, 1e21], [3e6, 5e20]], dtype=torch.float32)
+    reward = rest.rest_reward(errors, 0, alpha=10.0)
+    assert torch.all(torch.isfinite(reward))
+    assert reward[0].item() == pytest.approx(10.0 * 2e6, rel=1e-5)
+
+
+def test_eq7_tends_to_eq6_as_alpha_grows():
+    """Eq. 7 is the soft version of Eq. 6: r_i / alpha -> min_{j != i} e_j as alpha -> infinity."""
+    errors = torch.rand(5, 100, dtype=torch.float64) + 0.01
+    hard = rest.rest_reward(errors, 2, 1.0, hard_min=True)
+    gaps = [(rest.rest_reward(errors, 2, alpha) / alpha - hard).abs().max().item() for alpha in (1, 10, 100, 1e4)]
+    assert gaps == sorted(gaps, reverse=True)
+    assert gaps[-1] < 1e-3
+
+
+def test_eq7_equals_direct_formula_on_small_values():
+    """Eq. 7 as printed: -log[(1/(N-1)) sum_{j != i} exp(-alpha e_j)]."""
+    errors = torch.tensor([[0.3], [0.1], [0.7]], dtype=torch.float64)
+    direct = -math.log((math.exp(-2 * 0.3) + math.exp(-2 * 0.7)) / 2)
+    assert rest.rest_reward(errors, 1, 2.0).item() == pytest.approx(direct, rel=1e-12)
+
+
+# ----------------------------------------------------------------------------- GAE
+def naive_gae(rewards, values, next_value, dones, gamma, lam):
+    """Advantage as the explicit sum of (gamma*lambda)^k delta_{t+k}, cut at the end of an episode."""
+    T, E = rewards.shape
+    all_values = np.concatenate([values, next_value[None]])
+    advantages = np.zeros((T, E))
+    for e in range(E):
+        for t in range(T):
+            total, weight = 0.0, 1.0
+            for k in range(t, T):
+                bootstrap = 0.0 if dones[k, e] else gamma * all_values[k + 1, e]
+                total += weight * (rewards[k, e] + bootstrap - values[k, e])
+                if dones[k, e]:
+                    break
+                weight *= gamma * lam
+            advantages[t, e] = total
+    return advantages
+
+
+@settings(max_examples=50, deadline=None)
+@given(st.integers(1, 12), st.integers(1, 4), st.floats(0.5, 1.0), st.floats(0.0, 1.0), st.integers(0, 2**31 - 1))
+def test_gae_matches_naive_loop_with_episode_ends(T, E, gamma, lam, seed):
+    """GAE (used by the paper with PPO): the recursion equals the explicit truncated sum."""
+    rng = np.random.default_rng(seed)
+    rewards, values = rng.normal(size=(T, E)), rng.normal(size=(T, E))
+    next_value, dones = rng.normal(size=E), rng.random((T, E)) < 0.3
+    adv, ret = rest.compute_gae(torch.tensor(rewards), torch.tensor(values), torch.tensor(next_value),
+                                torch.tensor(dones), gamma, lam)
+    expected = naive_gae(rewards, values, next_value, dones, gamma, lam)
+    np.testing.assert_allclose(adv.numpy(), expected, atol=1e-9)
+    np.testing.assert_allclose(ret.numpy(), expected + values, atol=1e-9)
+
+
+# ----------------------------------------------------------------------------- Algorithm 1
+def small_args(tmp_path, **overrides):
+    fields = dict(env_id="DoorMaze-v0", num_skills=3, epochs_per_skill=2, num_envs=8, num_steps=25,
+                  num_minibatches=2, update_epochs=2, model_steps=5, total_timesteps=8 * 25 * 13,
+                  eval_rollouts=3, eval_repeats=2, eval_every_rounds=1, run_name=str(tmp_path / "run"))
+    fields.update(overrides)
+    return rest.Args(**fields)
+
+
+def run_dir(args):
+    return os.path.join("runs", args.run_name)
+
+
+def snapshot(modules):
+    return [{k: v.clone() for k, v in m.state_dict().items()} for m in modules]
+
+
+def changed(before, after):
+    return [any(not torch.equal(b[k], a[k]) for k in b) for b, a in zip(before, after)]
+
+
+def test_schedule_follows_algorithm_1(tmp_path, monkeypatch):
+    """Algorithm 1: every RND is fitted once before any policy update, then skills 1..N in order, M epochs each, round after round."""
+    calls, captured = [], {}
+    original_new_state, original_fit, original_ppo = rest.new_state, rest.fit_model, rest.ppo_update
+
+    def capture_state(*a, **k):
+        captured["state"] = original_new_state(*a, **k)
+        return captured["state"]
+
+    def record_fit(rnd, *a, **k):
+        calls.append(("rnd", [id(r) for r in captured["state"]["models"]].index(id(rnd))))
+        return original_fit(rnd, *a, **k)
+
+    def record_ppo(skill, *a, **k):
+        calls.append(("ppo", [id(s) for s in captured["state"]["skills"]].index(id(skill))))
+        return original_ppo(skill, *a, **k)
+
+    monkeypatch.setattr(rest, "new_state", capture_state)
+    monkeypatch.setattr(rest, "fit_model", record_fit)
+    monkeypatch.setattr(rest, "ppo_update", record_ppo)
+    args = small_args(tmp_path)
+    rest.main(args)
+    N, M = args.num_skills, args.epochs_per_skill
+    assert calls[:N] == [("rnd", i) for i in range(N)]
+    epochs = (args.total_timesteps - N * 8 * 25) // (8 * 25)
+    expected = []
+    for k in range(epochs):
+        skill = (k // M) % N
+        expected += [("ppo", skill), ("rnd", skill)]
+    assert calls[N:] == expected
+
+
+def test_only_the_active_skill_changes_during_its_epochs(tmp_path, monkeypatch):
+    """Algorithm 1: during skill i's M epochs only pi_i and f^_i (and their statistics) change."""
+    original = rest.train_iteration
+    seen = []
+
+    def checked(envs, views, args, state, env_state, *a, **k):
+        i = int(env_state["z"][0])
+        assert bool((env_state["z"] == i).all())
+        before = snapshot(state["skills"] + state["models"])
+        stats = original(envs, views, args, state, env_state, *a, **k)
+        moved = changed(before, snapshot(state["skills"] + state["models"]))
+        N = args.num_skills
+        assert moved[i] and moved[N + i]
+        assert not any(m for j, m in enumerate(moved) if j not in (i, N + i))
+        seen.append(i)
+        return stats
+
+    monkeypatch.setattr(rest, "train_iteration", checked)
+    rest.main(small_args(tmp_path))
+    assert sorted(set(seen)) == [0, 1, 2]
+
+
+def test_every_skill_starts_as_a_copy_of_one_policy_and_one_rnd_pair(tmp_path):
+    """Algorithm 1's initialisation: pi_i = pi and (f^_i, f_i) = (f^, f) for every i."""
+    args = rest.resolve_args(small_args(tmp_path))
+    envs = rest.make_envs(args, 2)
+    state = rest.new_state(args, 4, 2, envs.single_action_space, "cpu")
+    for group in ("skills", "models"):
+        first = state[group][0].state_dict()
+        for module in state[group][1:]:
+            assert all(torch.equal(first[k], v) for k, v in module.state_dict().items())
+            assert all(p is not q for p, q in zip(module.parameters(), state[group][0].parameters()))
+
+
+# ----------------------------------------------------------------------------- checkpoints and seeds
+def read_eval(args):
+    with open(os.path.join(run_dir(args), "eval.json")) as f:
+        return json.load(f)
+
+
+def test_same_seed_gives_the_same_eval_json(tmp_path):
+    """Seeds reproduce: two runs with one seed on the CPU write identical eval.json."""
+    first = small_args(tmp_path, run_name=str(tmp_path / "a"))
+    second = small_args(tmp_path, run_name=str(tmp_path / "b"))
+    rest.main(first)
+    rest.main(second)
+    assert read_eval(first) == read_eval(second)
+    other = small_args(tmp_path, run_name=str(tmp_path / "c"), seed=2)
+    rest.main(other)
+    assert read_eval(other) != read_eval(first)
+
+
+def test_killed_run_resumes_to_the_same_metrics(tmp_path, monkeypatch):
+    """A killed run loses at most the work since its last checkpoint: --resume ends where the uninterrupted run ends."""
+    whole = small_args(tmp_path, run_name=str(tmp_path / "whole"))
+    expected = rest.main(whole)
+
+    killed = small_args(tmp_path, run_name=str(tmp_path / "killed"))
+    original_save, saves = rest.save_checkpoint, []
+
+    def save_then_die(*a, **k):
+        original_save(*a, **k)
+        saves.append(1)
+        if len(saves) == 4:
+            raise KeyboardInterrupt
+
+    monkeypatch.setattr(rest, "save_checkpoint", save_then_die)
+    with pytest.raises(KeyboardInterrupt):
+        rest.main(killed)
+    monkeypatch.setattr(rest, "save_checkpoint", original_save)
+    resumed = rest.main(rest.Args(resume=run_dir(killed)))
+    assert resumed == expected
+
+
+def test_eval_of_a_checkpoint_reproduces_eval_json(tmp_path):
+    """A checkpoint reloads and evaluates to the same numbers as at the end of training."""
+    args = small_args(tmp_path)
+    trained = rest.main(args)
+    again = rest.main(rest.Args(eval=run_dir(args)))
+    assert again == trained == read_eval(args)
+
+
+# ----------------------------------------------------------------------------- CLI
+def run_cli(*argv, cwd=ROOT):
+    return subprocess.run([sys.executable, os.path.join(ROOT, "rest.py"), *argv], capture_output=True,
+                          text=True, cwd=cwd, timeout=120)
+
+
+@pytest.mark.parametrize("argv, words", [
+    (["--env-id", "NoSuchMaze-v0"], ["NoSuchMaze-v0", "DoorMaze-v0", "9RoomMaze-v0"]),
+    (["--num-skills", "1"], ["--num-skills", "1"]),
+    (["--alpha", "0"], ["--alpha", "0"]),
+    (["--alpha", "-3"], ["--alpha", "-3"]),
+    (["--total-timesteps", "0"], ["--total-timesteps", "0"]),
+    (["--num-steps", "-5"], ["--num-steps", "-5"]),
+    (["--resume", "/no/such/run"], ["/no/such/run"]),
+    (["--eval", "/no/such/run"], ["/no/such/run"]),
+])
+def test_bad_input_gets_one_clear_line_and_exit_2(argv, words):
+    """Bad input: one line naming the bad value, exit status 2, never a traceback."""
+    result = run_cli(*argv)
+    assert result.returncode == 2
+    assert "Traceback" not in result.stderr
+    lines = [line for line in result.stderr.splitlines() if line.strip()]
+    assert len(lines) == 1, result.stderr
+    for word in words:
+        assert word in lines[0]
+
+
+def test_eval_of_a_file_that_is_not_a_checkpoint_is_refused(tmp_path):
+    """--eval of an incompatible checkpoint: one clear line, exit status 2."""
+    (tmp_path / "checkpoint.pt").write_bytes(b"not a checkpoint")
+    result = run_cli("--eval", str(tmp_path))
+    assert result.returncode == 2 and "Traceback" not in result.stderr
+    assert "not a rest.py checkpoint" in result.stderr
+
+
+def test_help_documents_the_paper_flags():
+    """--help is the documentation: N, M, alpha, Eq. 6 and the budget are all there."""
+    result = run_cli("--help")
+    assert result.returncode == 0
+    for flag in ("--num-skills", "--epochs-per-skill", "--alpha", "--hard-min", "--total-timesteps",
+                 "--seed", "--run-name", "--resume", "--eval", "--rnd-error"):
+        assert flag in result.stdout
+
+
+# ----------------------------------------------------------------------------- baselines
+def test_perfect_discriminator_pays_log_n_on_exclusive_states_and_zero_on_shared_ones():
+    """Section 3.1: with q(z|s) = p(z|s), a state only skill k visits pays log N, one shared equally pays 0."""
+    N = 4
+    q = torch.tensor([[1.0, 0.0, 0.0, 0.0], [0.25, 0.25, 0.25, 0.25]])
+    reward = rest.diayn_reward(torch.log(q), torch.tensor([0, 2]))
+    assert reward[0].item() == pytest.approx(math.log(N))
+    assert reward[1].item() == pytest.approx(0.0, abs=1e-7)
+
+
+@settings(max_examples=50, deadline=None)
+@given(st.integers(2, 3), st.integers(2, 3), st.integers(1, 3), st.integers(2, 4), st.integers(0, 2**31 - 1))
+def test_diayn_reward_agrees_with_gridworld_perfect_discriminator(rows, cols, horizon, N, seed):
+    """Eq. 3 in rest.py equals gridworld.py's perfect-discriminator reward on random grid worlds."""
+    import gridworld
+    world = gridworld.GridWorld(rows=rows, cols=cols, horizon=horizon)
+    rng = np.random.default_rng(seed)
+    legal = world.legal_paths
+    paths = [tuple(legal[k]) for k in rng.integers(len(legal), size=N)]
+    counts = gridworld.visitation_counts(world, paths).astype(float)   # [N, n_states]
+    total = counts.sum(0)
+    q = np.where(total > 0, counts / np.maximum(total, 1), 1.0 / N).T   # [n_states, N]
+    with np.errstate(divide="ignore"):
+        log_q = torch.tensor(np.log(q))
+    expected = gridworld.parallel_reward(world, paths)
+    for z in range(N):
+        got = rest.diayn_reward(log_q, torch.full((world.n_states,), z)).numpy()
+        np.testing.assert_allclose(got, expected[z], atol=1e-12)
+
+
+@settings(max_examples=100, deadline=None)
+@given(st.integers(2, 10), st.integers(1, 20), st.integers(0, 2**31 - 1))
+def test_dads_reward_is_log_n_for_a_unique_explanation_zero_for_none_and_never_above_log_n(N, B, seed):
+    """Eq. 4 (DADS form): log q(s'|s,z) - log (1/N) sum_j q(s'|s,z_j) <= log N, = 0 when all z explain s' equally."""
+    generator = torch.Generator().manual_seed(seed)
+    log_q = torch.randn(B, N, generator=generator, dtype=torch.float64) * 5
+    z = torch.randint(N, (B,), generator=generator)
+    assert torch.all(rest.dads_reward(log_q, z) <= math.log(N) + 1e-12)
+    assert torch.allclose(rest.dads_reward(torch.zeros(B, N, dtype=torch.float64), z),
+                          torch.zeros(B, dtype=torch.float64))
+    unique = torch.full((B, N), -1e4, dtype=torch.float64)
+    unique[torch.arange(B), z] = 0.0
+    assert torch.allclose(rest.dads_reward(unique, z), torch.full((B,), math.log(N), dtype=torch.float64))
+
+
+def test_skill_dynamics_scores_every_skill_for_every_sample():
+    """DADS needs q(s'|s,z_j) for all N skills: log_q is [B, N] and row b, column z uses skill z's one-hot."""
+    model = rest.SkillDynamics(2, 3, 16)
+    obs, next_obs = torch.rand(5, 2), torch.rand(5, 2)
+    log_q = model.log_q(obs, next_obs)
+    assert log_q.shape == (5, 3)
+    for j in range(3):
+        x = torch.cat([model.obs_rms.normalize(obs), torch.nn.functional.one_hot(torch.full((5,), j), 3).float()], -1)
+        mean = model.net(x)
+        delta = model.delta_rms.normalize(next_obs - obs)
+        expected = torch.distributions.Normal(mean, 1.0).log_prob(delta).sum(-1)
+        assert torch.allclose(log_q[:, j], expected, atol=1e-6)
+
+
+def test_parallel_schedule_updates_every_skill_each_iteration(tmp_path, monkeypatch):
+    """The baselines' parallel paradigm: every iteration all N skill networks and the discriminator learn."""
+    original = rest.train_iteration
+    iterations = []
+
+    def checked(envs, views, args, state, env_state, *a, **k):
+        before = snapshot(state["skills"] + state["models"])
+        stats = original(envs, views, args, state, env_state, *a, **k)
+        iterations.append(changed(before, snapshot(state["skills"] + state["models"])))
+        return stats
+
+    monkeypatch.setattr(rest, "train_iteration", checked)
+    rest.main(small_args(tmp_path, algo="diayn", num_envs=32, total_timesteps=32 * 25 * 6))
+    assert len(iterations) == 6
+    assert all(len(moved) == 4 and all(moved) for moved in iterations)
+
+
+@pytest.mark.parametrize("algo, skill_nets, schedule", [
+    ("rest", "independent", None), ("rest", "independent", "parallel"), ("diayn", "shared", None),
+    ("diayn", "independent", None), ("dads", "shared", None), ("dads", "independent", None)])
+def test_every_algorithm_trains_and_evaluates_on_a_maze(tmp_path, algo, skill_nets, schedule):
+    """Smoke run of ReST, its parallel ablation, DIAYN(-i) and DADS(-i): eval.json holds SC in [0,1] and MI in [0, log N]."""
+    args = small_args(tmp_path, algo=algo, skill_nets=skill_nets, schedule=schedule)
+    result = rest.main(args)
+    assert result == read_eval(args)
+    assert result["algo"] == algo
+    assert 0.0 < result["state_coverage"] <= 1.0
+    assert 0.0 <= result["mutual_information"] <= math.log(args.num_skills) + 1e-9
+    assert os.path.isfile(os.path.join(run_dir(args), "skills.png"))
+    assert os.path.isfile(os.path.join(run_dir(args), "checkpoint.pt"))
+
+
+@pytest.mark.parametrize("argv, words", [
+    (["--algo", "diayn", "--schedule", "recurrent"], ["diayn", "recurrent"]),
+    (["--algo", "rest", "--skill-nets", "shared"], ["shared"]),
+])
+def test_incompatible_algorithm_options_are_refused(argv, words):
+    """The baselines are parallel and ReST's skills are independent networks: other mixes get one clear line."""
+    result = run_cli(*argv)
+    assert result.returncode == 2 and "Traceback" not in result.stderr
+    for word in words:
+        assert word in result.stderr
