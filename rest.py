@@ -441,6 +441,12 @@ def fit_model(model, optimizer, obs, next_obs, z, steps):
     return loss.item()
 
 
+def first_states(dones):
+    """[T*E] mask of the s_t that no step of the rollout led to: the rollout's first state of
+    every env and the first state of every episode that began during it."""
+    return torch.cat([torch.ones_like(dones[:1]), dones[:-1]]).flatten()
+
+
 def fit_models(args, state, obs, next_obs, z, first):
     """ReST: each skill's predictor on the states it visited, s_{t+1} and the s_t no step of the
     rollout led to (`first`: the rollout's and each episode's first state; the start state counts
@@ -651,10 +657,10 @@ def train_iteration(envs, views, args, state, env_state, device, writer):
     stats = {key: float(np.mean([s[key] for s in per_network])) for key in per_network[0]}
     t3 = time.time()
     if args.algo != "ppo":
-        first = torch.cat([torch.ones_like(dones[:1]), dones[:-1]]).flatten()
-        stats["model_loss"] = fit_models(args, state, obs_model, next_model, z, first)
+        stats["model_loss"] = fit_models(args, state, obs_model, next_model, z, first_states(dones))
     t4 = time.time()
     state["global_step"] += T * E
+    record_visitation(args, state, next_model, z)
     stats.update(intrinsic_reward=reward.mean().item(), time_rollout=t1 - t0, time_reward=t2 - t1,
                  time_ppo=t3 - t2, time_model=t4 - t3)
     if writer is not None:
@@ -692,7 +698,20 @@ def new_state(args, policy_dim, model_dim, action_space, device):
         skills=skills, models=models,
         skill_optimizers=[torch.optim.Adam(s.parameters(), lr=args.learning_rate, eps=1e-5) for s in skills],
         model_optimizers=[torch.optim.Adam(p, lr=args.model_learning_rate) for p in learnable],
-        round=0, block=0, global_step=0, initialised=False, elapsed=0.0)
+        round=0, block=0, global_step=0, initialised=False, elapsed=0.0,
+        visitation=np.zeros((args.num_skills, VISITATION_BINS, VISITATION_BINS), np.int64))
+
+
+VISITATION_BINS = 50  # resolution of the record of where each skill went during training (Figure 1a)
+
+
+def record_visitation(args, state, positions, z):
+    """Count each skill's training positions on a fine grid, so the states explored during
+    training can be drawn beside those of the converged skills (Figure 1a against 1b)."""
+    if env_family(args.env_id) != "maze":
+        return
+    cells = np.minimum((positions.cpu().numpy() * VISITATION_BINS).astype(np.int64), VISITATION_BINS - 1)
+    np.add.at(state["visitation"], (z.cpu().numpy(), cells[:, 0], cells[:, 1]), 1)
 
 
 def start_block(envs, views, args, block, device, skill=None):
@@ -712,11 +731,11 @@ def initialise_rnds(envs, views, args, state, device):
     for i in range(args.num_skills):
         env_state = start_block(envs, views, args, -1 - i, device, skill=i)
         batch = collect_rollout(envs, args, state, views, env_state, device)
-        dones = batch["terminated"] | batch["truncated"]
-        first = torch.cat([torch.ones_like(dones[:1]), dones[:-1]]).flatten()
-        fit_models(args, state, batch["obs"][..., views.model].flatten(0, 1),
-                   batch["next_obs"][..., views.model].flatten(0, 1), batch["z"].flatten(), first)
+        next_model = batch["next_obs"][..., views.model].flatten(0, 1)
+        fit_models(args, state, batch["obs"][..., views.model].flatten(0, 1), next_model, batch["z"].flatten(),
+                   first_states(batch["terminated"] | batch["truncated"]))
         state["global_step"] += args.num_envs * args.num_steps
+        record_visitation(args, state, next_model, batch["z"].flatten())
 
 
 def train(args, state, envs, views, device, run_dir, writer):
@@ -810,6 +829,7 @@ def evaluate(args, state, views, device, run_dir):
                       mutual_information=float(np.mean(informations)),
                       mutual_information_std=float(np.std(informations)),
                       state_coverage_repeats=coverages, mutual_information_repeats=informations)
+        np.save(os.path.join(run_dir, "training_visitation.npy"), state["visitation"])
         mazes.plot_skills(maze, [[r[:, :2] for r in t] for t in trajectories],
                           path=os.path.join(run_dir, "skills.png"),
                           title=f"{args.algo} on {args.env_id}: SC {result['state_coverage']:.2f}, "
@@ -856,7 +876,7 @@ def save_checkpoint(path, args, state):
         args=dataclasses.asdict(args),
         modules=[m.state_dict() for m in state["skills"] + state["models"]],
         optimizers=[o.state_dict() for o in state["skill_optimizers"] + state["model_optimizers"]],
-        progress={k: state[k] for k in ("round", "block", "global_step", "initialised", "elapsed")},
+        progress={k: state[k] for k in ("round", "block", "global_step", "initialised", "elapsed", "visitation")},
         rng=dict(torch=torch.get_rng_state(), numpy=np.random.get_state(), python=random.getstate()))
     torch.save(payload, path + ".tmp")
     os.replace(path + ".tmp", path)
