@@ -411,7 +411,9 @@ def dads_reward(log_q, z):
 
 @torch.no_grad()
 def all_rnd_errors(rnds, obs):
-    """[N, B] errors of every skill's RND pair on the same states."""
+    """[N, B] errors of every skill's RND pair on the same states. A loop over the N pairs is the
+    fastest of the three ways benchmarks/train_sps.py measures (loop, torch.func.vmap, one
+    batched matrix product per layer over stacked weights)."""
     return torch.stack([rnd.rnd_error(obs) for rnd in rnds])
 
 

@@ -384,3 +384,15 @@ def test_incompatible_algorithm_options_are_refused(argv, words):
     assert result.returncode == 2 and "Traceback" not in result.stderr
     for word in words:
         assert word in result.stderr
+
+
+@pytest.mark.parametrize("error", ["sum", "mean"])
+def test_all_rnd_errors_row_j_is_pair_js_own_error(error):
+    """Eq. 7 needs every skill's RND error: all_rnd_errors row j equals pair j's ||f^_j(s) - f_j(s)||^2."""
+    rnds = [rest.RNDPair(2, 16, 5, 3.0, error) for _ in range(4)]
+    for rnd in rnds:
+        rnd.obs_rms.update(torch.rand(50, 2) * torch.rand(2))
+    obs = torch.rand(30, 2)
+    with torch.no_grad():
+        expected = torch.stack([rnd.rnd_error(obs) for rnd in rnds])
+    assert torch.allclose(rest.all_rnd_errors(rnds, obs), expected, rtol=1e-5, atol=1e-6)

@@ -1,0 +1,109 @@
+"""End-to-end training speed of rest.py, and where the time goes.
+
+    python benchmarks/train_sps.py                       # ReST, N = 10, DoorMaze, 400k steps
+    python benchmarks/train_sps.py --algo diayn --total-timesteps 200000
+
+Prints env-steps/s over the whole run (the initial RND phase included) and the share of wall time
+spent in the rollout, the reward (Eq. 7 and GAE), the PPO update and the reward-model update.
+Then measures three ways of computing every skill's RND error on one batch (Eq. 7 needs all N):
+a Python loop over the N pairs (what rest.py does), torch.func.vmap over the stacked pairs, and
+one batched matrix product per layer over the stacked weights; all three must agree.
+"""
+
+import argparse
+import os
+import sys
+import tempfile
+import time
+
+import torch
+
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+import rest  # noqa: E402
+
+
+def training_split(algo, env_id, total_timesteps, seed):
+    totals = dict(time_rollout=0.0, time_reward=0.0, time_ppo=0.0, time_model=0.0)
+    original = rest.train_iteration
+
+    def timed(*args, **kwargs):
+        stats = original(*args, **kwargs)
+        for key in totals:
+            totals[key] += stats[key]
+        return stats
+
+    rest.train_iteration = timed
+    with tempfile.TemporaryDirectory() as folder:
+        args = rest.Args(env_id=env_id, algo=algo, total_timesteps=total_timesteps, seed=seed,
+                         eval_every_rounds=10**6, run_name=os.path.join(folder, "run"))
+        start = time.perf_counter()
+        rest.main(args)
+        wall = time.perf_counter() - start
+    rest.train_iteration = original
+    return wall, totals
+
+
+def stacked_bmm_errors(rnds, obs):
+    """Every pair's error with each layer of the N pairs as one batched matrix product."""
+    def layer(x, pick):  # x [N, B, in] -> [N, B, out], layer pick(rnd) of every pair
+        weight = torch.stack([pick(rnd).weight for rnd in rnds]).transpose(1, 2)
+        return torch.baddbmm(torch.stack([pick(rnd).bias for rnd in rnds])[:, None], x, weight)
+    x = torch.stack([rnd.obs_rms.normalize(obs, clip=5.0) for rnd in rnds])
+    target = layer(layer(x, lambda rnd: rnd.target_in).sin(), lambda rnd: rnd.target_out)
+    hidden = layer(layer(x, lambda rnd: rnd.predictor[0]).relu(), lambda rnd: rnd.predictor[2]).relu()
+    return ((layer(hidden, lambda rnd: rnd.predictor[4]) - target) ** 2).sum(-1)
+
+
+def error_options(num_skills, batch, repeats=50):
+    rnds = [rest.RNDPair(2, 64, 16, 3.0, "sum") for _ in range(num_skills)]
+    obs = torch.rand(batch, 2)
+    wrapped = [_ErrorOf(r) for r in rnds]
+    params, buffers = torch.func.stack_module_state(wrapped)
+
+    def vmapped():
+        return torch.vmap(lambda p, b: torch.func.functional_call(wrapped[0], (p, b), (obs,)))(params, buffers)
+
+    options = {"loop over N pairs (rest.py)": lambda: rest.all_rnd_errors(rnds, obs),
+               "torch.func.vmap": vmapped,
+               "stacked bmm": lambda: stacked_bmm_errors(rnds, obs)}
+    reference = torch.stack([r.rnd_error(obs) for r in rnds])
+    timings = {name: float("inf") for name in options}
+    with torch.no_grad():
+        for name, fn in options.items():
+            assert torch.allclose(fn(), reference, rtol=1e-4, atol=1e-5), name
+        for _ in range(repeats):  # interleaved, best of `repeats`: the least disturbed by other load
+            for name, fn in options.items():
+                start = time.perf_counter()
+                fn()
+                timings[name] = min(timings[name], time.perf_counter() - start)
+    return timings
+
+
+class _ErrorOf(torch.nn.Module):
+    """A module whose forward is an RND pair's error, for functional_call under vmap."""
+
+    def __init__(self, rnd):
+        super().__init__()
+        self.rnd = rnd
+
+    def forward(self, obs):
+        return self.rnd.rnd_error(obs)
+
+
+if __name__ == "__main__":
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--algo", default="rest", choices=["rest", "diayn", "dads"])
+    parser.add_argument("--env-id", default="DoorMaze-v0")
+    parser.add_argument("--total-timesteps", type=int, default=400_000)
+    parser.add_argument("--seed", type=int, default=1)
+    options = parser.parse_args()
+    print(f"torch threads {torch.get_num_threads()}, {options.algo} on {options.env_id}, N = 10, "
+          f"{options.total_timesteps} env steps")
+    wall, totals = training_split(options.algo, options.env_id, options.total_timesteps, options.seed)
+    print(f"end to end: {options.total_timesteps / wall:,.0f} env-steps/s ({wall:.1f} s)")
+    for key, value in totals.items():
+        print(f"  {key[5:]:<8} {value:7.2f} s  {100 * value / wall:5.1f}% of wall")
+    print(f"  other    {wall - sum(totals.values()):7.2f} s  (initial RND phase, evaluation, checkpoints, logging)")
+    print("every skill's RND error on one rollout (N = 10, 3200 states):")
+    for name, seconds in error_options(10, 3200).items():
+        print(f"  {name:<28} {1000 * seconds:6.2f} ms")
