@@ -127,16 +127,24 @@ class Args:
 
 
 # Every value the paper leaves out, per environment family, in one place (the README says why).
+# Sources: CleanRL's PPO (num_steps 2048, 32 minibatches, 10 epochs, 64x64 nets for MuJoCo), the
+# authors' code (alpha 10, 80 RND steps), and our measurements (everything marked "ours").
 PRESETS = {
-    "maze": dict(total_timesteps=2_000_000, epochs_per_skill=5, alpha=1.0, rnd_frequency=3.0,
-                 model_steps=10, model_learning_rate=3e-3, num_envs=32, num_steps=100, num_minibatches=4, update_epochs=4,
-                 hidden=64),
-    "mujoco": dict(total_timesteps=1_000_000, epochs_per_skill=5, alpha=10.0, rnd_frequency=1.0,
-                   model_steps=80, model_learning_rate=1e-3, num_envs=1, num_steps=2048, num_minibatches=32, update_epochs=10,
-                   hidden=64),
-    "gridworld": dict(total_timesteps=40_000, epochs_per_skill=4, alpha=1.0, rnd_frequency=1.0,
-                      model_steps=50, model_learning_rate=1e-3, num_envs=64, num_steps=2, num_minibatches=2, update_epochs=4,
-                      hidden=32),
+    "maze": dict(
+        total_timesteps=2_000_000,  # ours: about two minutes here, 12 rounds of 10 skills
+        epochs_per_skill=5,  # ours: M; the paper's Figure 3 shows M = 2, the authors' code 20
+        alpha=1.0,  # ours: errors are ~0.3 where a skill went and ~30 elsewhere: alpha 1 keeps both in range
+        rnd_frequency=3.0,  # ours: the RND error contrast (README, implementation detail 4)
+        model_steps=10, model_learning_rate=3e-3,  # ours: about 100x contrast, 30 ms per update
+        num_envs=32, num_steps=100, num_minibatches=4, update_epochs=4, hidden=64),
+    "mujoco": dict(
+        total_timesteps=1_000_000, epochs_per_skill=5,
+        alpha=10.0, model_steps=80,  # the authors' code
+        rnd_frequency=1.0, model_learning_rate=1e-3,
+        num_envs=1, num_steps=2048, num_minibatches=32, update_epochs=10, hidden=64),  # CleanRL
+    "gridworld": dict(
+        total_timesteps=40_000, epochs_per_skill=4, alpha=1.0, rnd_frequency=1.0, model_steps=50,
+        model_learning_rate=1e-3, num_envs=64, num_steps=2, num_minibatches=2, update_epochs=4, hidden=32),
 }
 MUJOCO_IDS = [f"{name}-v{v}" for name in ("Hopper", "HalfCheetah", "Walker2d") for v in (4, 5)]
 MAZE_IDS = [f"{name}-v0" for name in mazes.MAZES]
