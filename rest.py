@@ -184,8 +184,9 @@ def resolve_args(args):
         fail(f"--algo {args.algo} gives every skill its own network; --skill-nets shared is for diayn and dads")
     if args.run_name is None:
         args.run_name = f"{args.env_id}__{args.algo}__{args.seed}"
-    if not args.model_learning_rate > 0 or not args.learning_rate > 0:
-        fail(f"learning rates must be > 0, got {args.learning_rate} and {args.model_learning_rate}")
+    for key in ("learning_rate", "model_learning_rate"):
+        if not getattr(args, key) > 0:
+            fail(f"--{key.replace('_', '-')} must be > 0, got {getattr(args, key)}")
     if not args.alpha > 0:
         fail(f"--alpha must be > 0, got {args.alpha}")
     for key in ("total_timesteps", "epochs_per_skill", "num_envs", "num_steps", "num_minibatches",
@@ -246,9 +247,10 @@ def layer_init(layer, std=np.sqrt(2), bias_const=0.0):
     return layer
 
 
-def mlp(inputs, hidden, outputs, activation=nn.ReLU):
-    return nn.Sequential(nn.Linear(inputs, hidden), activation(), nn.Linear(hidden, hidden),
-                         activation(), nn.Linear(hidden, outputs))
+def mlp(inputs, hidden, outputs):
+    """The learned reward models' network: two ReLU hidden layers."""
+    return nn.Sequential(nn.Linear(inputs, hidden), nn.ReLU(), nn.Linear(hidden, hidden), nn.ReLU(),
+                         nn.Linear(hidden, outputs))
 
 
 class RunningMeanStd(nn.Module):

@@ -252,6 +252,9 @@ def run_cli(*argv, cwd=ROOT):
     (["--alpha", "-3"], ["--alpha", "-3"]),
     (["--total-timesteps", "0"], ["--total-timesteps", "0"]),
     (["--num-steps", "-5"], ["--num-steps", "-5"]),
+    (["--num-envs", "0"], ["--num-envs", "0"]),
+    (["--learning-rate", "0"], ["--learning-rate", "0"]),
+    (["--env-id", "Hopper-v4", "--total-timesteps", "100"], ["--total-timesteps", "100"]),
     (["--resume", "/no/such/run"], ["/no/such/run"]),
     (["--eval", "/no/such/run"], ["/no/such/run"]),
 ])
@@ -264,6 +267,13 @@ def test_bad_input_gets_one_clear_line_and_exit_2(argv, words):
     assert len(lines) == 1, result.stderr
     for word in words:
         assert word in lines[0]
+
+
+def test_unknown_choice_is_refused_by_the_parser_naming_it():
+    """tyro refuses a value outside a flag's choices: exit status 2, the value and the choices named, no traceback."""
+    result = run_cli("--algo", "sac")
+    assert result.returncode == 2 and "Traceback" not in result.stderr
+    assert "sac" in result.stderr and "diayn" in result.stderr
 
 
 def test_eval_of_a_file_that_is_not_a_checkpoint_is_refused(tmp_path):
