@@ -47,9 +47,10 @@ class Args:
     algo: Literal["rest", "diayn", "dads", "ppo"] = "rest"
     """rest: Algorithm 1; diayn / dads: the paper's parallel baselines; ppo: one policy on the
     environment's own reward (a check of the PPO inside; --num-skills is then 1)"""
-    skill_nets: Literal["independent", "shared"] = "independent"
+    skill_nets: Optional[Literal["independent", "shared"]] = None
     """independent: one network per skill (ReST, DIAYN-i, DADS-i); shared: one skill-conditioned
-    network with a one-hot z input (DIAYN, DADS)"""
+    network with a one-hot z input (DIAYN, DADS). Default: independent for rest and ppo, shared
+    for diayn and dads, as in the paper"""
     schedule: Optional[Literal["recurrent", "parallel"]] = None
     """recurrent: one skill at a time (ReST); parallel: all skills every iteration (the
     baselines). Default: recurrent for rest, parallel otherwise; '--algo rest --schedule
@@ -172,6 +173,8 @@ def resolve_args(args):
     for key, value in PRESETS[env_family(args.env_id)].items():
         if getattr(args, key) is None:
             setattr(args, key, value)
+    if args.skill_nets is None:
+        args.skill_nets = "independent" if args.algo in ("rest", "ppo") else "shared"
     if args.schedule is None:
         args.schedule = "recurrent" if args.algo in ("rest", "ppo") else "parallel"
     if args.algo == "ppo":

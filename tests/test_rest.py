@@ -364,7 +364,7 @@ def test_parallel_schedule_updates_every_skill_each_iteration(tmp_path, monkeypa
         return stats
 
     monkeypatch.setattr(rest, "train_iteration", checked)
-    rest.main(small_args(tmp_path, algo="diayn", num_envs=32, total_timesteps=32 * 25 * 6))
+    rest.main(small_args(tmp_path, algo="diayn", skill_nets="independent", num_envs=32, total_timesteps=32 * 25 * 6))
     assert len(iterations) == 6
     assert all(len(moved) == 4 and all(moved) for moved in iterations)
 
@@ -406,3 +406,9 @@ def test_all_rnd_errors_row_j_is_pair_js_own_error(error):
     with torch.no_grad():
         expected = torch.stack([rnd.rnd_error(obs) for rnd in rnds])
     assert torch.allclose(rest.all_rnd_errors(rnds, obs), expected, rtol=1e-5, atol=1e-6)
+
+
+def test_baselines_default_to_the_papers_shared_network_and_rest_to_independent_ones():
+    """Section 4: DIAYN and DADS condition one network on z; ReST (and DIAYN-i / DADS-i) use one network per skill."""
+    for algo, expected in (("rest", "independent"), ("diayn", "shared"), ("dads", "shared"), ("ppo", "independent")):
+        assert rest.resolve_args(rest.Args(algo=algo)).skill_nets == expected
