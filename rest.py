@@ -826,7 +826,9 @@ def evaluate(args, state, views, device, run_dir):
     Actions are sampled with a generator seeded from --seed: evaluation is reproducible."""
     generator = torch.Generator().manual_seed(args.seed + 12345)
     family = env_family(args.env_id)
-    result = dict(algo=args.algo, round=state["round"], env_steps=state["global_step"])
+    result = dict(algo=args.algo, skill_nets=args.skill_nets, schedule=args.schedule, round=state["round"],
+                  env_steps=state["global_step"])
+    name = args.algo + ("-i" if args.algo in ("diayn", "dads") and args.skill_nets == "independent" else "")
     if family == "gridworld":
         trajectories, _ = rollout_skills(args, state, views, device, 1, generator, greedy=True)
         paths = [t[0].argmax(-1).tolist() for t in trajectories]
@@ -847,7 +849,7 @@ def evaluate(args, state, views, device, run_dir):
         np.save(os.path.join(run_dir, "training_visitation.npy"), state["visitation"])
         mazes.plot_skills(maze, [[r[:, :2] for r in t] for t in trajectories],
                           path=os.path.join(run_dir, "skills.png"),
-                          title=f"{args.algo} on {args.env_id}: SC {result['state_coverage']:.2f}, "
+                          title=f"{name} on {args.env_id}: SC {result['state_coverage']:.2f}, "
                                 f"MI {result['mutual_information']:.2f}")
     else:
         trajectories, returns = rollout_skills(args, state, views, device, 3, generator)
@@ -855,7 +857,7 @@ def evaluate(args, state, views, device, run_dir):
         result.update(max_abs_x=[float(max(np.abs(r).max() for r in xs)) for xs in x],
                       final_x=[float(np.mean([r[-1] for r in xs])) for xs in x],
                       episodic_return=[float(np.mean(r)) for r in returns])
-        plot_x_positions(x, os.path.join(run_dir, "x_position.png"), f"{args.algo} on {args.env_id}")
+        plot_x_positions(x, os.path.join(run_dir, "x_position.png"), f"{name} on {args.env_id}")
     with open(os.path.join(run_dir, "eval.json"), "w") as f:
         json.dump(result, f, indent=2)
     return result
