@@ -645,12 +645,10 @@ def train_iteration(envs, views, args, state, env_state, device, writer):
     else:
         reward = intrinsic_reward(args, state, obs_model, next_model, z)
     dones = batch["terminated"] | batch["truncated"]
-    for n, mask in groups(args, z):
-        state["skills"][n].obs_rms.update(policy_input(args, obs_policy[mask], z[mask]))
     scaled = reward.view(T, E)
     if args.normalize_reward:
         scaled = scale_rewards(args, state, scaled, dones, batch["z"], env_state)
-    with torch.no_grad():  # every value under the normaliser just updated
+    with torch.no_grad():
         values = values_of(args, state, obs_policy, z).view(T, E)
         final_values = values_of(args, state, next_policy, z).view(T, E)
         next_obs = torch.as_tensor(env_state["obs"], device=device)[:, views.policy]
@@ -670,6 +668,8 @@ def train_iteration(envs, views, args, state, env_state, device, writer):
                                       actions[mask], logprobs[mask], values.flatten()[mask], advantages.flatten()[mask],
                                       returns.flatten()[mask], T * E // args.num_minibatches, args))
     stats = {key: float(np.mean([s[key] for s in per_network])) for key in per_network[0]}
+    for n, mask in groups(args, z):  # only now: the PPO ratio starts at 1 under the rollout's normaliser
+        state["skills"][n].obs_rms.update(policy_input(args, obs_policy[mask], z[mask]))
     t3 = time.time()
     if args.algo != "ppo":
         stats["model_loss"] = fit_models(args, state, obs_model, next_model, z, first_states(dones))

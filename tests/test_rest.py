@@ -412,3 +412,17 @@ def test_baselines_default_to_the_papers_shared_network_and_rest_to_independent_
     """Section 4: DIAYN and DADS condition one network on z; ReST (and DIAYN-i / DADS-i) use one network per skill."""
     for algo, expected in (("rest", "independent"), ("diayn", "shared"), ("dads", "shared"), ("ppo", "independent")):
         assert rest.resolve_args(rest.Args(algo=algo)).skill_nets == expected
+
+
+def test_ppo_ratio_starts_at_one_on_the_rollout_it_was_collected_with(tmp_path, monkeypatch):
+    """PPO's clipped ratio pi/pi_old must be 1 before the first step: the normaliser may not move between rollout and update."""
+    original, ratios = rest.ppo_update, []
+
+    def check(skill, optimizer, obs, actions, logprobs, *a, **k):
+        with torch.no_grad():
+            ratios.append((skill.log_prob(skill.distribution(obs), actions) - logprobs).abs().max().item())
+        return original(skill, optimizer, obs, actions, logprobs, *a, **k)
+
+    monkeypatch.setattr(rest, "ppo_update", check)
+    rest.main(small_args(tmp_path))
+    assert len(ratios) > 0 and max(ratios) < 1e-5
