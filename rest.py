@@ -864,17 +864,15 @@ def evaluate(args, state, views, device, run_dir):
 
 
 def plot_x_positions(x_per_skill, path, title):
-    """Figure 6: x position against time step, one colour per skill, 3 rollouts each."""
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    fig, ax = plt.subplots(figsize=(6, 4))
+    """Figure 6: x position against time step, one colour per skill, 3 rollouts each. Drawn on a
+    bare matplotlib Figure, so it never changes the backend of a notebook that calls it."""
+    from matplotlib.figure import Figure
+    ax = Figure(figsize=(6, 4)).subplots()
     for i, rollouts in enumerate(x_per_skill):
         for r in rollouts:
-            ax.plot(r, color=plt.get_cmap("tab10")(i % 10), lw=1)
+            ax.plot(r, color=f"C{i % 10}", lw=1)
     ax.set(xlabel="time step", ylabel="x position", title=title)
-    fig.savefig(path, dpi=100, bbox_inches="tight")
-    plt.close(fig)
+    ax.figure.savefig(path, dpi=100, bbox_inches="tight")
 
 
 def log_evaluation(args, state, views, device, run_dir, writer):
