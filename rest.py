@@ -114,6 +114,10 @@ class Args:
     max_grad_norm: float = 0.5
     hidden: Optional[int] = None
     """width of the two hidden layers of policy and value"""
+    actor_init_std: Optional[float] = None
+    """orthogonal-init scale of the policy's last layer: CleanRL's 0.01 starts near-uniform; a
+    large scale starts a near-deterministic random policy, whose first rollouts are single paths
+    as in Section 3's grid world (default: per env family)"""
     normalize_reward: bool = True
     """scale rewards by a running std of the discounted return (as CleanRL's NormalizeReward)"""
 
@@ -137,15 +141,19 @@ PRESETS = {
         alpha=1.0,  # ours: errors are ~0.3 where a skill went and ~30 elsewhere: alpha 1 keeps both in range
         rnd_frequency=3.0,  # ours: the RND error contrast (README, implementation detail 4)
         model_steps=10, model_learning_rate=3e-3,  # ours: about 100x contrast, 30 ms per update
-        num_envs=32, num_steps=100, num_minibatches=4, update_epochs=4, hidden=64),
+        num_envs=32, num_steps=100, num_minibatches=4, update_epochs=4, hidden=64, actor_init_std=0.01),
     "mujoco": dict(
         total_timesteps=1_000_000, epochs_per_skill=5,
         alpha=10.0, model_steps=80,  # the authors' code
         rnd_frequency=1.0, model_learning_rate=1e-3,
-        num_envs=1, num_steps=2048, num_minibatches=32, update_epochs=10, hidden=64),  # CleanRL
+        num_envs=1, num_steps=2048, num_minibatches=32, update_epochs=10, hidden=64,  # CleanRL
+        actor_init_std=0.01),  # CleanRL
     "gridworld": dict(
-        total_timesteps=40_000, epochs_per_skill=4, alpha=1.0, rnd_frequency=1.0, model_steps=50,
-        model_learning_rate=1e-3, num_envs=64, num_steps=2, num_minibatches=2, update_epochs=4, hidden=32),
+        total_timesteps=20_000, epochs_per_skill=4, alpha=1.0, rnd_frequency=1.0, model_steps=50,
+        model_learning_rate=1e-3, num_envs=64, num_steps=2, num_minibatches=2, update_epochs=4, hidden=32,
+        # ours: near-deterministic first rollouts, as Section 3 assumes; from a near-uniform policy
+        # the 64 first rollouts visit all 4 states, every RND error is ~0 and nothing is learnt
+        actor_init_std=3.0),
 }
 MUJOCO_IDS = [f"{name}-v{v}" for name in ("Hopper", "HalfCheetah", "Walker2d") for v in (4, 5)]
 MAZE_IDS = [f"{name}-v0" for name in mazes.MAZES]
@@ -187,7 +195,7 @@ def resolve_args(args):
         fail(f"--algo {args.algo} gives every skill its own network; --skill-nets shared is for diayn and dads")
     if args.run_name is None:
         args.run_name = f"{args.env_id}__{args.algo}__{args.seed}"
-    for key in ("learning_rate", "model_learning_rate"):
+    for key in ("learning_rate", "model_learning_rate", "actor_init_std"):
         if not getattr(args, key) > 0:
             fail(f"--{key.replace('_', '-')} must be > 0, got {getattr(args, key)}")
     if not args.alpha > 0:
@@ -283,7 +291,7 @@ class Skill(nn.Module):
     statistics: everything one skill learns lives here, so one skill can change while the
     others stay fixed. With --skill-nets shared, one Skill sees (obs, one-hot z) for every z."""
 
-    def __init__(self, obs_dim, action_space, hidden):
+    def __init__(self, obs_dim, action_space, hidden, actor_init_std):
         super().__init__()
         self.obs_rms = RunningMeanStd(obs_dim)
         self.return_rms = RunningMeanStd(())
@@ -296,7 +304,7 @@ class Skill(nn.Module):
         self.actor = nn.Sequential(
             layer_init(nn.Linear(obs_dim, hidden)), nn.Tanh(),
             layer_init(nn.Linear(hidden, hidden)), nn.Tanh(),
-            layer_init(nn.Linear(hidden, out), std=0.01))
+            layer_init(nn.Linear(hidden, out), std=actor_init_std))
         if not self.discrete:
             self.actor_logstd = nn.Parameter(torch.zeros(1, out))
             self.register_buffer("action_low", torch.as_tensor(action_space.low, dtype=torch.float32))
@@ -697,7 +705,8 @@ def new_state(args, policy_dim, model_dim, action_space, device):
     pair a copy of ONE random (target, predictor) pair. The baselines have one shared network
     (or N independent ones) and one discriminator / skill-dynamics model."""
     shared = args.skill_nets == "shared"
-    skill = Skill(policy_dim + (args.num_skills if shared else 0), action_space, args.hidden).to(device)
+    skill = Skill(policy_dim + (args.num_skills if shared else 0), action_space, args.hidden,
+                  args.actor_init_std).to(device)
     skills = [skill] if shared else [copy.deepcopy(skill) for _ in range(args.num_skills)]
     if args.algo == "rest":
         rnd = RNDPair(model_dim, args.model_hidden, args.rnd_output_dim, args.rnd_frequency, args.rnd_error)

@@ -426,3 +426,18 @@ def test_ppo_ratio_starts_at_one_on_the_rollout_it_was_collected_with(tmp_path, 
     monkeypatch.setattr(rest, "ppo_update", check)
     rest.main(small_args(tmp_path))
     assert len(ratios) > 0 and max(ratios) < 1e-5
+
+
+@pytest.mark.parametrize("seed", [1, 5])
+def test_deep_rest_on_the_grid_world_ends_at_an_exact_rest_fixed_point(tmp_path, seed):
+    """Cross-check with gridworld.py (Sec. 3.2): every learned greedy path is an exact best response to the others under Eq. 7 with a perfect RND (Eq. 8)."""
+    import gridworld
+    args = rest.Args(env_id="GridWorld2x2-v0", num_skills=2, seed=seed, eval_every_rounds=1000,
+                     run_name=str(tmp_path / f"grid{seed}"))
+    paths = [tuple(p) for p in rest.main(args)["greedy_paths"]]
+    world = gridworld.GridWorld()
+    assert all(world.is_legal(p) for p in paths)
+    for skill, path in enumerate(paths):
+        reward = gridworld.rest_reward(world, paths, skill, alpha=1.0)
+        assert gridworld.best_response(world, reward, incumbent=path) == path
+    assert gridworld.coverage(world, paths) >= 0.75  # every fixed point of this world covers 3 or 4 states
