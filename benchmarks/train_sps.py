@@ -97,7 +97,7 @@ if __name__ == "__main__":
     parser.add_argument("--total-timesteps", type=int, default=400_000)
     parser.add_argument("--seed", type=int, default=1)
     options = parser.parse_args()
-    print(f"torch threads {torch.get_num_threads()}, {options.algo} on {options.env_id}, N = 10, "
+    print(f"torch threads {rest.Args.threads} (rest.py default), {options.algo} on {options.env_id}, N = 10, "
           f"{options.total_timesteps} env steps")
     wall, totals = training_split(options.algo, options.env_id, options.total_timesteps, options.seed)
     print(f"end to end: {options.total_timesteps / wall:,.0f} env-steps/s ({wall:.1f} s)")

@@ -1,0 +1,361 @@
+"""The paper's navigation results (Figures 1 and 4, Section 4.1): ReST against DIAYN, DIAYN-i, DADS,
+DADS-i and the ablation no paper has (ReST's Eq. 7 reward, trained in parallel), on the four mazes.
+
+Each run is `rest.py` in its own process (one per core, OMP_NUM_THREADS=1), in
+runs/navigation/<maze>/<algo>/<seed>, with its log in stdout.log there. rest.py evaluates the
+converged model 3 times (SC from 1 rollout per skill, MI from 20: eval.json's `*_repeats`); this
+script gathers them and reports, per maze and algorithm, mean +- std over seeds x evaluations.
+
+    python benchmarks/navigation.py                                   # the whole study: 4 mazes x 6 algos x 3 seeds
+    python benchmarks/navigation.py --mazes DoorMaze --skip-existing  # one maze; reuse finished runs
+
+Like rest.py it works in the current directory (run it from the repository root): runs under
+./runs/navigation, and in ./results:
+    navigation.json              every run's numbers, the aggregates, the budget, the wall time
+    navigation.png               Figure 4's right columns: SC and MI per algorithm and maze
+    <maze>.png                   Figure 4's left columns: 20 rollouts of every skill, per algorithm (first seed)
+    exploration_degradation.png  Figure 1 on DoorMaze (when rest and diayn are among --algos)
+"""
+
+import hashlib
+import json
+import os
+import shutil
+import subprocess
+import sys
+import time
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Literal
+
+import matplotlib
+
+matplotlib.use("Agg")  # files only, no display
+import matplotlib.pyplot as plt
+import numpy as np
+import torch
+import tyro
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+import mazes  # noqa: E402
+import rest  # noqa: E402
+
+# The compared algorithms, as rest.py flags (--skill-nets spelled out, whatever rest.py's default).
+ALGOS = {
+    "rest": ["--algo", "rest"],
+    "diayn": ["--algo", "diayn", "--skill-nets", "shared"],
+    "diayn-i": ["--algo", "diayn", "--skill-nets", "independent"],
+    "dads": ["--algo", "dads", "--skill-nets", "shared"],
+    "dads-i": ["--algo", "dads", "--skill-nets", "independent"],
+    "rest-parallel": ["--algo", "rest", "--schedule", "parallel"],
+}
+LABELS = {"rest": "ReST", "diayn": "DIAYN", "diayn-i": "DIAYN-i", "dads": "DADS", "dads-i": "DADS-i",
+          "rest-parallel": "ReST, parallel"}
+MazeName = Literal["DoorMaze", "CenterMaze", "4RoomMaze", "9RoomMaze"]
+AlgoName = Literal["rest", "diayn", "diayn-i", "dads", "dads-i", "rest-parallel"]
+BATCH = rest.PRESETS["maze"]["num_envs"] * rest.PRESETS["maze"]["num_steps"]  # env steps of one PPO iteration
+
+
+@dataclass
+class Args:
+    mazes: tuple[MazeName, ...] = tuple(mazes.MAZES)
+    """mazes to run"""
+    algos: tuple[AlgoName, ...] = tuple(ALGOS)
+    """algorithms to run: rest (ReST), diayn / dads (one skill-conditioned network), diayn-i / dads-i
+    (one network per skill), rest-parallel (Eq. 7 reward, parallel schedule)"""
+    seeds: tuple[int, ...] = (1, 2, 3)
+    """seeds of every maze x algorithm (the paper: 3)"""
+    total_timesteps: int = rest.PRESETS["maze"]["total_timesteps"]
+    """environment steps of every run, every algorithm alike (rest.py's maze default)"""
+    workers: int = 2
+    """runs at once, one process per core"""
+    skip_existing: bool = False
+    """reuse runs whose eval.json is of the full budget (an interrupted study resumes); other runs
+    start afresh. navigation.json names the rest.py each run was started with"""
+
+
+# ----------------------------------------------------------------------------- running rest.py
+def run_dir(maze, algo, seed):
+    return os.path.join("runs", "navigation", maze, algo, str(seed))
+
+
+def final_steps(total_timesteps):
+    """The env_steps a finished run reports: rest.py stops before an iteration would pass the budget."""
+    return total_timesteps // BATCH * BATCH
+
+
+def rest_version():
+    """rest.py's git blob id (`git hash-object rest.py`): which code a run was trained with."""
+    source = (ROOT / "rest.py").read_bytes()
+    return hashlib.sha1(b"blob %d\0" % len(source) + source).hexdigest()
+
+
+def read_version(directory):
+    path = Path(directory, "rest.py.blob")
+    return path.read_text().strip() if path.is_file() else None
+
+
+def read_eval(directory):
+    path = os.path.join(directory, "eval.json")
+    if not os.path.isfile(path):
+        return None
+    with open(path) as f:
+        return json.load(f)
+
+
+def run_one(maze, algo, seed, args):
+    """Train and evaluate one run in a child process. Returns (its eval.json or None if it failed,
+    whether a finished run was reused). The run's folder keeps the blob id of the rest.py it was
+    started with (rest.py.blob)."""
+    directory = run_dir(maze, algo, seed)
+    if args.skip_existing:
+        result = read_eval(directory)
+        if result is not None and result["env_steps"] == final_steps(args.total_timesteps):
+            return result, True
+    shutil.rmtree(directory, ignore_errors=True)
+    os.makedirs(directory)
+    with open(os.path.join(directory, "rest.py.blob"), "w") as f:
+        f.write(rest_version())
+    command = [sys.executable, str(ROOT / "rest.py"), "--env-id", f"{maze}-v0", *ALGOS[algo], "--seed", str(seed),
+               "--run-name", os.path.join("navigation", maze, algo, str(seed)),
+               "--total-timesteps", str(args.total_timesteps)]
+    with open(os.path.join(directory, "stdout.log"), "w") as log:
+        code = subprocess.run(command, stdout=log, stderr=subprocess.STDOUT,
+                              env={**os.environ, "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}).returncode
+    if code != 0:
+        with open(os.path.join(directory, "stdout.log")) as log:
+            print(f"FAILED {maze} {algo} seed {seed} (exit {code}):\n{log.read()[-3000:]}", flush=True)
+        return None, False
+    return read_eval(directory), False
+
+
+def train_seconds(directory):
+    """Training time as rest.py counted it (kept in the checkpoint; resumes included)."""
+    payload = torch.load(os.path.join(directory, "checkpoint.pt"), map_location="cpu", weights_only=False)
+    return payload["progress"]["elapsed"]
+
+
+# ----------------------------------------------------------------------------- aggregation
+def aggregate(runs):
+    """Per maze and algorithm: SC and MI, mean +- std (population std) over every seed x evaluation,
+    and each seed's mean over its evaluations (the paper's histograms: 3 seeds x 3 evaluations)."""
+    table = {}
+    for run in runs:
+        cell = table.setdefault(run["maze"], {}).setdefault(run["algo"], {"runs": []})
+        cell["runs"].append(run)
+    for per_algo in table.values():
+        for algo, cell in per_algo.items():
+            runs_here = cell.pop("runs")
+            for metric in ("state_coverage", "mutual_information"):
+                values = [v for run in runs_here for v in run[f"{metric}_repeats"]]
+                cell[metric] = dict(mean=float(np.mean(values)), std=float(np.std(values)), n=len(values), per_seed={
+                    str(run["seed"]): float(np.mean(run[f"{metric}_repeats"])) for run in runs_here})
+    return table
+
+
+# ----------------------------------------------------------------------------- converged skills
+def converged_trajectories(directory, rollouts=20):
+    """`rollouts` episodes of every skill of a run's converged model: per skill a list of (T+1, 2)
+    positions. The actions are drawn as rest.py's evaluation draws them, so these are the rollouts
+    of its first evaluation (whose first rollout per skill gave state_coverage_repeats[0])."""
+    args, payload = rest.load_checkpoint(directory)
+    args = rest.resolve_args(args)
+    envs = rest.make_envs(args, args.num_envs)
+    views = rest.Views(rest.env_family(args.env_id), envs.single_observation_space)
+    probe = views.encode(envs.single_observation_space.sample()[None])
+    state = rest.new_state(args, probe[:, views.policy].shape[1], probe[:, views.model].shape[1],
+                           envs.single_action_space, torch.device("cpu"))
+    envs.close()
+    rest.restore_state(state, payload)
+    generator = torch.Generator().manual_seed(args.seed + 12345)
+    trajectories, _ = rest.rollout_skills(args, state, views, torch.device("cpu"), rollouts, generator)
+    return [[path[:, :2] for path in skill] for skill in trajectories]
+
+
+# ----------------------------------------------------------------------------- figures
+def plot_metrics(table, algos, path):
+    """Figure 4's right columns: one row per maze, SC and MI bars per algorithm, error bars = std over
+    seeds x evaluations, each seed's mean as a dot."""
+    names = list(table)
+    fig, axes = plt.subplots(len(names), 2, figsize=(9, 2.6 * len(names)), squeeze=False,
+                             layout="constrained")
+    for row, maze in zip(axes, names):
+        present = [a for a in algos if a in table[maze]]
+        for ax, metric, label in zip(row, ("state_coverage", "mutual_information"), ("SC", "MI (nats)")):
+            cells = [table[maze][a][metric] for a in present]
+            x = np.arange(len(present))
+            ax.bar(x, [c["mean"] for c in cells], yerr=[c["std"] for c in cells], capsize=3,
+                   color=[f"C{list(ALGOS).index(a)}" for a in present])
+            for k, c in enumerate(cells):
+                seeds = list(c["per_seed"].values())
+                ax.plot(np.full(len(seeds), k), seeds, "k.", markersize=4)
+            ax.set_xticks(x, [LABELS[a] for a in present], rotation=30, ha="right", fontsize=8)
+            ax.set(ylabel=label, title=f"{maze}: {label}")
+        row[0].set_ylim(0, 1)
+        row[1].set_ylim(0, np.log(rest.Args.num_skills))
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+
+
+def plot_maze_skills(maze, algos, seed, results, path):
+    """Figure 4's left columns for one maze: every algorithm's converged skills, 20 rollouts each."""
+    fig, axes = plt.subplots(1, len(algos), figsize=(3 * len(algos), 3.4), squeeze=False,
+                             layout="constrained")
+    for ax, algo in zip(axes[0], algos):
+        result = results[algo]
+        mazes.plot_skills(maze, converged_trajectories(run_dir(maze, algo, seed)), ax=ax,
+                          title=f"{LABELS[algo]}\nSC {result['state_coverage_repeats'][0]:.2f}  "
+                                f"MI {result['mutual_information_repeats'][0]:.2f}")
+    fig.suptitle(f"{maze}, seed {seed}: 10 skills x 20 rollouts", fontsize=10)
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+
+
+def right_room_share(counts):
+    """Share of DoorMaze's right-room cells (x > 0.5) that a [bins, bins] (x, y) count grid visits."""
+    bins = counts.shape[0]
+    return float((counts[bins // 2:] > 0).mean())
+
+
+def position_counts(trajectories, bins):
+    positions = np.concatenate([path for skill in trajectories for path in skill])
+    cells = np.minimum((positions * bins).astype(np.int64), bins - 1)
+    counts = np.zeros((bins, bins), np.int64)
+    np.add.at(counts, (cells[:, 0], cells[:, 1]), 1)
+    return counts
+
+
+def exploration_degradation(seeds, path):
+    """Figure 1 on DoorMaze: (a) where DIAYN's skills went during training, (b) DIAYN's converged skills,
+    (c) ReST's converged skills, with the share of the right room each visits, on rest.py's 50 x 50
+    training-visitation grid and on the 10 x 10 metric grid; the figure draws the first seed."""
+    fine, coarse = rest.VISITATION_BINS, mazes.DEFAULT_BINS
+    shares = {"diayn_training": {}, "diayn_converged": {}, "rest_converged": {}}
+    drawn = {}
+    for seed in seeds:
+        visitation = np.load(os.path.join(run_dir("DoorMaze", "diayn", seed), "training_visitation.npy"))
+        total = visitation.sum(0)
+        shares["diayn_training"][str(seed)] = dict(
+            cells_50=right_room_share(total),
+            cells_10=right_room_share(total.reshape(coarse, fine // coarse, coarse, fine // coarse).sum((1, 3))))
+        for algo in ("diayn", "rest"):
+            trajectories = converged_trajectories(run_dir("DoorMaze", algo, seed))
+            shares[f"{algo}_converged"][str(seed)] = dict(
+                cells_50=right_room_share(position_counts(trajectories, fine)),
+                cells_10=right_room_share(position_counts(trajectories, coarse)))
+            if seed == seeds[0]:
+                drawn[algo] = trajectories
+        if seed == seeds[0]:
+            drawn["visitation"] = visitation
+    for key in shares:
+        for grid in ("cells_50", "cells_10"):
+            shares[key][f"mean_{grid}"] = float(np.mean([shares[key][str(s)][grid] for s in seeds]))
+
+    seed, first = seeds[0], str(seeds[0])
+    fig, axes = plt.subplots(1, 3, figsize=(10.5, 4.1), layout="constrained")
+    visitation = drawn["visitation"]  # [skill, x cell, y cell]
+    colours = np.array([matplotlib.colors.to_rgb(f"C{i % 10}") for i in range(len(visitation))])
+    total = visitation.sum(0)
+    image = np.ones((fine, fine, 4))
+    image[..., :3] = colours[visitation.argmax(0)]  # each cell in the colour of the skill that went there most
+    image[..., 3] = np.where(total > 0, 0.3 + 0.7 * np.log1p(total) / np.log1p(total.max()), 0.0)
+    axes[0].imshow(image.transpose(1, 0, 2), origin="lower", extent=(0, 1, 0, 1), interpolation="nearest")
+    panels = [("(a) DIAYN during training", [], shares["diayn_training"][first]),
+              ("(b) DIAYN converged", drawn["diayn"], shares["diayn_converged"][first]),
+              ("(c) ReST converged", drawn["rest"], shares["rest_converged"][first])]
+    for ax, (title, trajectories, share) in zip(axes, panels):
+        mazes.plot_skills("DoorMaze", trajectories, ax=ax,
+                          title=f"{title}\nright room: {share['cells_50']:.0%} of 50x50 cells, "
+                                f"{share['cells_10']:.0%} of 10x10")
+        ax.title.set_fontsize(9)
+    fig.suptitle(f"DoorMaze, seed {seed}: (a) every training step, each cell in its most frequent skill's colour; "
+                 "(b), (c) 10 skills x 20 rollouts", fontsize=9)
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+    return shares
+
+
+# ----------------------------------------------------------------------------- main
+def main(args):
+    start = time.time()
+    jobs = [(maze, algo, seed) for maze in args.mazes for seed in args.seeds for algo in args.algos]
+    print(f"{len(jobs)} runs of {args.total_timesteps:,} env steps, {args.workers} at a time", flush=True)
+
+    def job(spec):
+        t0 = time.time()
+        result, reused = run_one(*spec, args)
+        status = "failed" if result is None else (f"SC {result['state_coverage']:.2f} MI "
+                                                  f"{result['mutual_information']:.2f}")
+        took = "reused" if reused else f"{time.time() - t0:.0f}s"
+        print(f"{spec[0]} {spec[1]} seed {spec[2]}: {status} ({took})\n", end="", flush=True)  # one write per line
+        return result, reused
+
+    with ThreadPoolExecutor(args.workers) as pool:
+        results = list(pool.map(job, jobs))
+    runs, failed = [], []
+    for (maze, algo, seed), (result, reused) in zip(jobs, results):
+        if result is None:
+            failed.append(dict(maze=maze, algo=algo, seed=seed))
+            continue
+        directory = run_dir(maze, algo, seed)
+        runs.append(dict(maze=maze, algo=algo, seed=seed, run_dir=directory, rest_py=read_version(directory),
+                         reused=reused, env_steps=result["env_steps"],
+                         train_seconds=train_seconds(directory),
+                         state_coverage_repeats=result["state_coverage_repeats"],
+                         mutual_information_repeats=result["mutual_information_repeats"]))
+    table = aggregate(runs)
+
+    os.makedirs("results", exist_ok=True)
+    versions = sorted({run["rest_py"] for run in runs}, key=str)
+    if len(versions) > 1:
+        print(f"warning: the runs were started with {len(versions)} versions of rest.py (git blob ids, "
+              f"None: not recorded): {versions}", file=sys.stderr)
+    report = dict(total_timesteps=args.total_timesteps, seeds=list(args.seeds), workers=args.workers,
+                  rest_py_versions=versions,
+                  command=" ".join(["python", "benchmarks/navigation.py", *sys.argv[1:]]),
+                  metrics="SC: 1 rollout per skill, MI: 20, each 3 times per model, 10 x 10 cells; "
+                          "mean +- population std over seeds x evaluations",
+                  train_seconds_total=sum(run["train_seconds"] for run in runs),
+                  aggregates=table, runs=runs, failed=failed)
+    if table:
+        plot_metrics(table, args.algos, "results/navigation.png")
+    first_seed = args.seeds[0]
+    for maze in table:
+        finished = {r["algo"]: r for r in runs if r["maze"] == maze and r["seed"] == first_seed}
+        algos = [a for a in args.algos if a in finished]
+        if algos:
+            plot_maze_skills(maze, algos, first_seed, finished, f"results/{maze}.png")
+    done = {(r["maze"], r["algo"], r["seed"]) for r in runs}
+    seeds = [s for s in args.seeds if ("DoorMaze", "diayn", s) in done and ("DoorMaze", "rest", s) in done]
+    if seeds:
+        report["exploration_degradation"] = exploration_degradation(seeds, "results/exploration_degradation.png")
+    report["wall_seconds"] = time.time() - start
+    with open("results/navigation.json", "w") as f:
+        json.dump(report, f, indent=1)
+
+    print(f"\n{'maze':<12}{'algorithm':<16}{'SC':>16}{'MI (nats)':>16}{'n':>4}")
+    for maze, per_algo in table.items():
+        for algo in args.algos:
+            if algo in per_algo:
+                sc, mi = per_algo[algo]["state_coverage"], per_algo[algo]["mutual_information"]
+                print(f"{maze:<12}{LABELS[algo]:<16}{sc['mean']:>9.3f} +- {sc['std']:.3f}"
+                      f"{mi['mean']:>9.3f} +- {mi['std']:.3f}{sc['n']:>4}")
+    if "exploration_degradation" in report:
+        shares = report["exploration_degradation"]
+        print("\nDoorMaze right room (x > 0.5) visited, mean over seeds "
+              f"{seeds}, 50x50 / 10x10 cells: " + ", ".join(
+                  f"{key.replace('_', ' ')} {shares[key]['mean_cells_50']:.2f} / {shares[key]['mean_cells_10']:.2f}"
+                  for key in shares))
+    reused = sum(run["reused"] for run in runs)
+    print(f"\nwall time {report['wall_seconds']:.0f}s for {len(jobs)} runs ({reused} reused, {args.workers} workers); "
+          f"the runs' training times sum to {report['train_seconds_total']:.0f}s")
+    print("wrote results/navigation.json, results/navigation.png and the skill figures")
+    if failed:
+        print(f"{len(failed)} runs failed: {failed}", file=sys.stderr)
+        sys.exit(1)
+
+
+if __name__ == "__main__":
+    main(tyro.cli(Args))

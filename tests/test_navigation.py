@@ -1,0 +1,101 @@
+"""Tests of benchmarks/navigation.py: its aggregation (Figure 4's 3 seeds x 3 evaluations) and a tiny study."""
+
+import importlib.util
+import json
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+SCRIPT = os.path.join(ROOT, "benchmarks", "navigation.py")
+spec = importlib.util.spec_from_file_location("navigation", SCRIPT)
+navigation = importlib.util.module_from_spec(spec)
+spec.loader.exec_module(navigation)
+
+
+def fake_run(maze, algo, seed, sc, mi):
+    return dict(maze=maze, algo=algo, seed=seed, state_coverage_repeats=sc, mutual_information_repeats=mi)
+
+
+def test_aggregate_pools_every_seed_and_evaluation_and_keeps_each_seed_mean():
+    """Figure 4's bars: mean +- std over seeds x the 3 evaluations per model; each seed's own mean kept."""
+    runs = [fake_run("DoorMaze", "rest", 1, [0.5, 0.6, 0.7], [1.0, 1.0, 1.0]),
+            fake_run("DoorMaze", "rest", 2, [0.9, 0.9, 0.9], [2.0, 2.0, 2.0]),
+            fake_run("DoorMaze", "diayn", 1, [0.2, 0.2, 0.2], [0.5, 0.5, 0.5])]
+    table = navigation.aggregate(runs)
+    sc = table["DoorMaze"]["rest"]["state_coverage"]
+    assert sc["n"] == 6
+    assert sc["mean"] == pytest.approx(np.mean([0.5, 0.6, 0.7, 0.9, 0.9, 0.9]))
+    assert sc["std"] == pytest.approx(np.std([0.5, 0.6, 0.7, 0.9, 0.9, 0.9]))
+    assert sc["per_seed"] == {"1": pytest.approx(0.6), "2": pytest.approx(0.9)}
+    assert table["DoorMaze"]["rest"]["mutual_information"]["mean"] == pytest.approx(1.5)
+    assert table["DoorMaze"]["diayn"]["state_coverage"] == dict(mean=pytest.approx(0.2), std=pytest.approx(0.0),
+                                                                n=3, per_seed={"1": pytest.approx(0.2)})
+
+
+def test_right_room_share_counts_only_cells_right_of_the_door():
+    """Figure 1's measure: the share of DoorMaze's cells with x > 0.5 that were visited."""
+    counts = np.zeros((10, 10), np.int64)
+    counts[:5] = 7  # the whole left room
+    counts[5, :5] = 1  # half of one right-room column
+    assert navigation.right_room_share(counts) == pytest.approx(5 / 50)
+
+
+def test_help_names_every_algorithm_and_the_default_budget():
+    result = subprocess.run([sys.executable, SCRIPT, "--help"], capture_output=True, text=True, timeout=60)
+    assert result.returncode == 0
+    for word in ["rest-parallel", "diayn-i", "dads-i", "--skip-existing", "2000000"]:
+        assert word in result.stdout
+
+
+def test_run_one_reuses_only_finished_runs_and_records_the_rest_py_it_starts(tmp_path, monkeypatch):
+    """--skip-existing keeps a run whose eval.json is of the full budget; any other run starts afresh,
+    with the algorithm's flags, one thread, and the blob id of the rest.py it was started with."""
+    monkeypatch.chdir(tmp_path)
+    launched = []
+
+    def fake_rest(command, env, **kwargs):
+        launched.append((command, env["OMP_NUM_THREADS"]))
+        with open(os.path.join(navigation.run_dir("DoorMaze", "diayn-i", 1), "eval.json"), "w") as f:
+            json.dump(dict(env_steps=6400, fresh=True), f)
+        return subprocess.CompletedProcess(command, 0)
+
+    monkeypatch.setattr(navigation.subprocess, "run", fake_rest)
+    directory = navigation.run_dir("DoorMaze", "diayn-i", 1)
+    os.makedirs(directory)
+    with open(os.path.join(directory, "eval.json"), "w") as f:
+        json.dump(dict(env_steps=6400), f)
+    finished = navigation.Args(total_timesteps=6400 + 100, skip_existing=True)  # a finished run reports 6400
+    assert navigation.run_one("DoorMaze", "diayn-i", 1, finished) == (dict(env_steps=6400), True)
+    assert launched == []
+    longer = navigation.Args(total_timesteps=9600, skip_existing=True)
+    assert navigation.run_one("DoorMaze", "diayn-i", 1, longer) == (dict(env_steps=6400, fresh=True), False)
+    command, threads = launched[0]
+    assert command[command.index("--algo") + 1] == "diayn" and command[command.index("--skill-nets") + 1] == "independent"
+    assert command[command.index("--run-name") + 1] == os.path.join("navigation", "DoorMaze", "diayn-i", "1")
+    assert command[command.index("--total-timesteps") + 1] == "9600"
+    assert threads == "1"
+    assert navigation.read_version(directory) == navigation.rest_version()
+
+
+def test_tiny_study_writes_every_output(tmp_path):
+    """1 maze x 2 algorithms x 1 seed at a tiny budget: the JSON holds both runs' 3 evaluations, the
+    aggregates and Figure 1's right-room shares, and every figure is written."""
+    argv = [sys.executable, SCRIPT, "--mazes", "DoorMaze", "--algos", "rest", "diayn", "--seeds", "1",
+            "--total-timesteps", "38400"]
+    result = subprocess.run(argv, capture_output=True, text=True, cwd=tmp_path, timeout=120)
+    assert result.returncode == 0, result.stdout + result.stderr
+    with open(tmp_path / "results" / "navigation.json") as f:
+        report = json.load(f)
+    assert [(r["algo"], r["env_steps"]) for r in report["runs"]] == [("rest", 38400), ("diayn", 38400)]
+    assert all(len(r["state_coverage_repeats"]) == 3 for r in report["runs"])
+    assert report["aggregates"]["DoorMaze"]["rest"]["state_coverage"]["n"] == 3
+    assert report["rest_py_versions"] == [navigation.rest_version()]
+    for key in ("diayn_training", "diayn_converged", "rest_converged"):
+        assert 0.0 <= report["exploration_degradation"][key]["1"]["cells_50"] <= 1.0
+    for name in ("navigation.png", "DoorMaze.png", "exploration_degradation.png"):
+        assert (tmp_path / "results" / name).stat().st_size > 0
+    assert "DIAYN" in result.stdout and "wall time" in result.stdout
