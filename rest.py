@@ -532,13 +532,13 @@ def collect_rollout(envs, args, state, views, env_state, device):
     """num_steps steps of every env, each env acting with the skill of its current episode.
     next_obs[t] is the real s_{t+1}, also on the step an episode ends."""
     T, E = args.num_steps, args.num_envs
-    obs_buf, next_buf, z_buf, actions, logprobs = [], [], [], [], []
+    obs_buf, next_buf, z_buf, actions, logprobs, values = [], [], [], [], [], []
     env_rewards = np.zeros((T, E), np.float32)
     terminated, truncated = np.zeros((T, E), bool), np.zeros((T, E), bool)
     obs, z = env_state["obs"], env_state["z"]
     for t in range(T):
         obs_t = torch.as_tensor(obs, device=device)
-        action, logprob, _, env_action = act(args, state, obs_t[:, views.policy], z)
+        action, logprob, value, env_action = act(args, state, obs_t[:, views.policy], z)
         raw_next, reward, term, trunc, info = envs.step(env_action)
         next_obs = views.encode(raw_next)
         obs_buf.append(obs_t)
@@ -546,6 +546,7 @@ def collect_rollout(envs, args, state, views, env_state, device):
         z_buf.append(z.clone())
         actions.append(action)
         logprobs.append(logprob)
+        values.append(value)
         env_rewards[t], terminated[t], truncated[t] = reward, term, trunc
         env_state["episode_return"] += reward
         env_state["episode_length"] += 1
@@ -561,6 +562,7 @@ def collect_rollout(envs, args, state, views, env_state, device):
     env_state["obs"], env_state["z"] = obs, z
     return dict(obs=torch.stack(obs_buf), next_obs=torch.as_tensor(np.stack(next_buf), device=device),
                 z=torch.stack(z_buf), actions=torch.stack(actions), logprobs=torch.stack(logprobs),
+                values=torch.stack(values),
                 env_rewards=torch.as_tensor(env_rewards, device=device),
                 terminated=torch.as_tensor(terminated, device=device),
                 truncated=torch.as_tensor(truncated, device=device))
@@ -659,8 +661,8 @@ def train_iteration(envs, views, args, state, env_state, device, writer):
     scaled = reward.view(T, E)
     if args.normalize_reward:
         scaled = scale_rewards(args, state, scaled, dones, batch["z"], env_state)
+    values = batch["values"]
     with torch.no_grad():
-        values = values_of(args, state, obs_policy, z).view(T, E)
         final_values = values_of(args, state, next_policy, z).view(T, E)
         next_obs = torch.as_tensor(env_state["obs"], device=device)[:, views.policy]
         next_value = values_of(args, state, next_obs, env_state["z"])
