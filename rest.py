@@ -144,7 +144,8 @@ PRESETS = {
         alpha=1.0,  # ours: errors are ~0.3 where a skill went and ~30 elsewhere: alpha 1 keeps both in range
         rnd_frequency=3.0,  # ours: the RND error contrast (README, implementation detail 4)
         model_steps=10, model_learning_rate=3e-3,  # ours: about 100x contrast, 30 ms per update
-        num_envs=32, num_steps=100, num_minibatches=4, update_epochs=4, hidden=64, actor_init_std=0.01),
+        # ours: 64 envs x 50 steps (one whole DoorMaze episode per rollout): per-step overhead halves
+        num_envs=64, num_steps=50, num_minibatches=4, update_epochs=4, hidden=64, actor_init_std=0.01),
     "mujoco": dict(
         total_timesteps=1_000_000, epochs_per_skill=5,
         alpha=10.0, model_steps=80,  # the authors' code
@@ -316,11 +317,23 @@ class Skill(nn.Module):
     def value(self, obs):
         return self.critic(self.obs_rms.normalize(obs)).squeeze(-1)
 
-    def distribution(self, obs):
-        logits = self.actor(self.obs_rms.normalize(obs))
-        if self.discrete:
-            return Categorical(logits=logits)
-        return Normal(logits, self.actor_logstd.expand_as(logits).exp())
+    def distribution(self, obs, normalized=False):
+        logits = self.actor(obs if normalized else self.obs_rms.normalize(obs))
+        if self.discrete:  # argument validation off: it costs more than the small networks here
+            return Categorical(logits=logits, validate_args=False)
+        return Normal(logits, self.actor_logstd.expand_as(logits).exp(), validate_args=False)
+
+    def act(self, obs, generator=None, greedy=False):
+        """Action (sampled, or the mode), its log-probability and the value, normalising once."""
+        x = self.obs_rms.normalize(obs)
+        dist = self.distribution(x, normalized=True)
+        if greedy:
+            a = dist.probs.argmax(-1) if self.discrete else dist.mean
+        elif self.discrete:
+            a = torch.multinomial(dist.probs, 1, generator=generator).squeeze(-1)
+        else:
+            a = dist.mean + dist.stddev * torch.randn(dist.mean.shape, generator=generator)
+        return a, self.log_prob(dist, a), self.critic(x).squeeze(-1)
 
     def log_prob(self, dist, action):
         return dist.log_prob(action) if self.discrete else dist.log_prob(action).sum(-1)
@@ -363,6 +376,17 @@ class RNDPair(nn.Module):
         """Eq. 5 over `states`, every state the skill visited in its latest rollout."""
         return self.rnd_error(states).mean()
 
+    @torch.no_grad()
+    def fit_inputs(self, obs, states, z):
+        """What Eq. 5 needs that stays fixed while fitting: the normalised states and f(s)."""
+        x = self.obs_rms.normalize(states, clip=5.0)
+        return x, self.target_out(torch.sin(self.target_in(x)))
+
+    def fit_loss(self, x, target):
+        """loss() from fit_inputs(): the same numbers without recomputing the fixed target."""
+        squared = (self.predictor(x) - target) ** 2
+        return (squared.sum(-1) if self.error_kind == "sum" else squared.mean(-1)).mean()
+
 
 class Discriminator(nn.Module):
     """DIAYN's learned discriminator q_phi(z|s) over the next state."""
@@ -381,6 +405,12 @@ class Discriminator(nn.Module):
 
     def loss(self, obs, next_obs, z):
         return F.nll_loss(self.log_q(obs, next_obs), z)
+
+    def fit_inputs(self, obs, next_obs, z):
+        return obs, next_obs, z
+
+    def fit_loss(self, obs, next_obs, z):
+        return self.loss(obs, next_obs, z)
 
 
 class SkillDynamics(nn.Module):
@@ -409,6 +439,12 @@ class SkillDynamics(nn.Module):
 
     def loss(self, obs, next_obs, z):
         return -self.log_q(obs, next_obs).gather(1, z[:, None]).mean()
+
+    def fit_inputs(self, obs, next_obs, z):
+        return obs, next_obs, z
+
+    def fit_loss(self, obs, next_obs, z):
+        return self.loss(obs, next_obs, z)
 
 
 # ----------------------------------------------------------------------------- intrinsic rewards
@@ -459,8 +495,9 @@ def fit_model(model, optimizer, obs, next_obs, z, steps):
     """Fit a learned reward model on the latest on-policy samples: the RND predictor (Eq. 5),
     DIAYN's discriminator or DADS's skill dynamics, by `steps` full-batch Adam steps."""
     model.update_statistics(obs, next_obs)
+    inputs = model.fit_inputs(obs, next_obs, z)
     for _ in range(steps):
-        loss = model.loss(obs, next_obs, z)
+        loss = model.fit_loss(*inputs)
         optimizer.zero_grad()
         loss.backward()
         optimizer.step()
@@ -489,8 +526,16 @@ def fit_models(args, state, obs, next_obs, z, first):
 def groups(args, z):
     """(network index, mask of samples) pairs: one network per skill, or one for all."""
     if args.skill_nets == "shared":
-        return [(0, torch.ones_like(z, dtype=torch.bool))]
+        return [(0, None)]
+    first = z.reshape(-1)[0]
+    if bool((z == first).all()):  # the recurrent schedule: one skill acts, no masks needed
+        return [(int(first), None)]
     return [(skill, z == skill) for skill in z.unique().tolist()]
+
+
+def pick(x, mask):
+    """The samples of one group (all of them when the mask is None)."""
+    return x if mask is None else x[mask]
 
 
 def policy_input(args, obs, z):
@@ -504,27 +549,26 @@ def policy_input(args, obs, z):
 def act(args, state, obs, z, generator=None, greedy=False):
     """Actions (sampled, or the mode), their log-probabilities and values, each env by its skill."""
     z = z.to(obs.device)
-    logprobs, values = torch.zeros(len(z), device=obs.device), torch.zeros(len(z), device=obs.device)
-    action = None
-    for n, mask in groups(args, z):
-        skill, x = state["skills"][n], policy_input(args, obs[mask], z[mask])
-        dist = skill.distribution(x)
-        if greedy:
-            a = dist.probs.argmax(-1) if skill.discrete else dist.mean
-        elif skill.discrete:
-            a = torch.multinomial(dist.probs, 1, generator=generator).squeeze(-1)
-        else:
-            a = dist.mean + dist.stddev * torch.randn(dist.mean.shape, generator=generator)
-        if action is None:
-            action = torch.zeros((len(z),) + a.shape[1:], dtype=a.dtype, device=obs.device)
-        action[mask], logprobs[mask], values[mask] = a, skill.log_prob(dist, a), skill.value(x)
+    parts = [(mask, state["skills"][n].act(policy_input(args, pick(obs, mask), pick(z, mask)), generator, greedy))
+             for n, mask in groups(args, z)]
+    if parts[0][0] is None:
+        action, logprobs, values = parts[0][1]
+    else:
+        a = parts[0][1][0]
+        action = torch.zeros((len(z),) + a.shape[1:], dtype=a.dtype, device=obs.device)
+        logprobs, values = torch.zeros(len(z), device=obs.device), torch.zeros(len(z), device=obs.device)
+        for mask, (a, logprob, value) in parts:
+            action[mask], logprobs[mask], values[mask] = a, logprob, value
     return action, logprobs, values, state["skills"][0].env_action(action)
 
 
 def values_of(args, state, obs, z):
     values = torch.zeros(len(z), device=obs.device)
     for n, mask in groups(args, z):
-        values[mask] = state["skills"][n].value(policy_input(args, obs[mask], z[mask]))
+        value = state["skills"][n].value(policy_input(args, pick(obs, mask), pick(z, mask)))
+        if mask is None:
+            return value
+        values[mask] = value
     return values
 
 
@@ -579,12 +623,15 @@ def scale_rewards(args, state, rewards, dones, z, env_state):
         returns[t] = running
         running = running * (~dones[t])
     env_state["running_return"] = running
-    scaled = torch.zeros_like(rewards)
-    for n, mask in groups(args, z):
+    rewards, returns, scaled = rewards.flatten(), returns.flatten(), torch.zeros(rewards.numel(), device=rewards.device)
+    for n, mask in groups(args, z.flatten()):
         skill = state["skills"][n]
-        skill.return_rms.update(returns[mask])
-        scaled[mask] = torch.clamp(rewards[mask] / torch.sqrt(skill.return_rms.var + 1e-8), -10.0, 10.0)
-    return scaled
+        skill.return_rms.update(pick(returns, mask))
+        part = torch.clamp(pick(rewards, mask) / torch.sqrt(skill.return_rms.var + 1e-8), -10.0, 10.0)
+        if mask is None:
+            return part.view(dones.shape)
+        scaled[mask] = part
+    return scaled.view(dones.shape)
 
 
 def compute_gae(rewards, values, next_value, dones, gamma, gae_lambda):
@@ -608,12 +655,13 @@ def ppo_update(skill, optimizer, obs, actions, logprobs, values, advantages, ret
     of the rollout in minibatches of the same size, so every algorithm takes as many steps."""
     batch_size = obs.shape[0]
     minibatch_size = min(minibatch_size, batch_size)
+    x = skill.obs_rms.normalize(obs)  # the normaliser stays fixed during the update
     clipfracs = []
     for _ in range(args.update_epochs):
         order = torch.randperm(batch_size)
         for start in range(0, batch_size - minibatch_size + 1, minibatch_size):
             mb = order[start:start + minibatch_size]
-            dist = skill.distribution(obs[mb])
+            dist = skill.distribution(x[mb], normalized=True)
             newlogprob, entropy = skill.log_prob(dist, actions[mb]), dist.entropy()
             entropy = entropy if skill.discrete else entropy.sum(-1)
             logratio = newlogprob - logprobs[mb]
@@ -626,7 +674,7 @@ def ppo_update(skill, optimizer, obs, actions, logprobs, values, advantages, ret
                 mb_adv = (mb_adv - mb_adv.mean()) / (mb_adv.std() + 1e-8)
             pg_loss = torch.max(-mb_adv * ratio,
                                 -mb_adv * torch.clamp(ratio, 1 - args.clip_coef, 1 + args.clip_coef)).mean()
-            newvalue = skill.value(obs[mb])
+            newvalue = skill.critic(x[mb]).squeeze(-1)
             if args.clip_vloss:
                 v_clipped = values[mb] + torch.clamp(newvalue - values[mb], -args.clip_coef, args.clip_coef)
                 v_loss = 0.5 * torch.max((newvalue - returns[mb]) ** 2, (v_clipped - returns[mb]) ** 2).mean()
@@ -677,12 +725,14 @@ def train_iteration(envs, views, args, state, env_state, device, writer):
         optimizer = state["skill_optimizers"][n]
         if args.anneal_lr:
             optimizer.param_groups[0]["lr"] = (1.0 - state["global_step"] / args.total_timesteps) * args.learning_rate
-        per_network.append(ppo_update(state["skills"][n], optimizer, policy_input(args, obs_policy[mask], z[mask]),
-                                      actions[mask], logprobs[mask], values.flatten()[mask], advantages.flatten()[mask],
-                                      returns.flatten()[mask], T * E // args.num_minibatches, args))
+        per_network.append(ppo_update(state["skills"][n], optimizer,
+                                      policy_input(args, pick(obs_policy, mask), pick(z, mask)),
+                                      pick(actions, mask), pick(logprobs, mask), pick(values.flatten(), mask),
+                                      pick(advantages.flatten(), mask), pick(returns.flatten(), mask),
+                                      T * E // args.num_minibatches, args))
     stats = {key: float(np.mean([s[key] for s in per_network])) for key in per_network[0]}
     for n, mask in groups(args, z):  # only now: the PPO ratio starts at 1 under the rollout's normaliser
-        state["skills"][n].obs_rms.update(policy_input(args, obs_policy[mask], z[mask]))
+        state["skills"][n].obs_rms.update(policy_input(args, pick(obs_policy, mask), pick(z, mask)))
     t3 = time.time()
     if args.algo != "ppo":
         stats["model_loss"] = fit_models(args, state, obs_model, next_model, z, first_states(dones))
@@ -725,8 +775,9 @@ def new_state(args, policy_dim, model_dim, action_space, device):
     learnable = [[p for p in m.parameters() if p.requires_grad] for m in models]
     return dict(
         skills=skills, models=models,
-        skill_optimizers=[torch.optim.Adam(s.parameters(), lr=args.learning_rate, eps=1e-5) for s in skills],
-        model_optimizers=[torch.optim.Adam(p, lr=args.model_learning_rate) for p in learnable],
+        skill_optimizers=[torch.optim.Adam(s.parameters(), lr=args.learning_rate, eps=1e-5, fused=True)
+                          for s in skills],  # fused: one kernel per step instead of one per tensor
+        model_optimizers=[torch.optim.Adam(p, lr=args.model_learning_rate, fused=True) for p in learnable],
         round=0, block=0, global_step=0, initialised=False, elapsed=0.0,
         visitation=np.zeros((args.num_skills, VISITATION_BINS, VISITATION_BINS), np.int64))
 
