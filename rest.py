@@ -25,6 +25,9 @@ import time
 from dataclasses import dataclass
 from typing import Literal, Optional
 
+if sys.platform.startswith("linux") and not os.environ.get("DISPLAY"):
+    os.environ.setdefault("MUJOCO_GL", "egl")  # headless MuJoCo rendering for --capture-video (or osmesa)
+
 import gymnasium as gym
 import numpy as np
 import torch
@@ -68,6 +71,9 @@ class Args:
     """continue the run saved in this folder (with its own arguments)"""
     eval: Optional[str] = None
     """only evaluate the checkpoint in this folder and write its eval.json again"""
+    capture_video: bool = False
+    """MuJoCo: with every evaluation, one episode of every skill as runs/<run>/videos/skill_<i>.mp4
+    (headless: MUJOCO_GL=egl, the default here without a display, or osmesa)"""
 
     num_skills: int = 10
     """N, the number of skills"""
@@ -150,7 +156,10 @@ PRESETS = {
         total_timesteps=1_000_000, epochs_per_skill=5,
         alpha=10.0, model_steps=80,  # the authors' code
         rnd_frequency=1.0, model_learning_rate=1e-3,
-        num_envs=1, num_steps=2048, num_minibatches=32, update_epochs=10, hidden=64,  # CleanRL
+        # ours: CleanRL's 2048 samples and 10 epochs per PPO iteration, from 8 envs x 256 steps
+        # (one policy forward per 8 env steps) in minibatches of 256 (80 gradient steps instead of
+        # 320; the authors' code takes 20 full-batch policy steps per 10,000 samples): benchmarks/mujoco_sps.py
+        num_envs=8, num_steps=256, num_minibatches=8, update_epochs=10, hidden=64,
         actor_init_std=0.01),  # CleanRL
     "gridworld": dict(
         total_timesteps=20_000, epochs_per_skill=4, alpha=1.0, rnd_frequency=1.0, model_steps=50,
@@ -197,6 +206,8 @@ def resolve_args(args):
         fail(f"--algo {args.algo} trains its skills in parallel; --schedule {args.schedule} is only for rest")
     if args.algo in ("rest", "ppo") and args.skill_nets == "shared":
         fail(f"--algo {args.algo} gives every skill its own network; --skill-nets shared is for diayn and dads")
+    if args.capture_video and env_family(args.env_id) != "mujoco":
+        fail(f"--capture-video renders MuJoCo envs; {args.env_id} draws its skills in skills.png instead")
     if args.run_name is None:
         args.run_name = f"{args.env_id}__{args.algo}__{args.seed}"
     for key in ("learning_rate", "model_learning_rate", "actor_init_std"):
@@ -329,10 +340,10 @@ class Skill(nn.Module):
         dist = self.distribution(x, normalized=True)
         if greedy:
             a = dist.probs.argmax(-1) if self.discrete else dist.mean
-        elif self.discrete:
-            a = torch.multinomial(dist.probs, 1, generator=generator).squeeze(-1)
+        elif self.discrete:  # drawn on the CPU (a seeded evaluation generator is a CPU one)
+            a = torch.multinomial(dist.probs.cpu(), 1, generator=generator).squeeze(-1).to(x.device)
         else:
-            a = dist.mean + dist.stddev * torch.randn(dist.mean.shape, generator=generator)
+            a = dist.mean + dist.stddev * torch.randn(dist.mean.shape, generator=generator).to(x.device)
         return a, self.log_prob(dist, a), self.critic(x).squeeze(-1)
 
     def log_prob(self, dist, action):
@@ -343,6 +354,44 @@ class Skill(nn.Module):
         if self.discrete:
             return action.cpu().numpy()
         return torch.max(torch.min(action, self.action_high), self.action_low).cpu().numpy()
+
+
+class StackedSkills:
+    """N independent skills acting at once, as in the parallel schedule (DIAYN-i, DADS-i, ReST
+    parallel): every network's layers stacked, every network run on every env by one batched
+    matrix product per layer, then each env keeps the output of its own skill's network. Ten
+    tiny networks cost about one this way; built once per rollout (the weights are fixed then)."""
+
+    def __init__(self, skills):
+        def stack(get):
+            return torch.stack([get(skill) for skill in skills])
+        self.discrete = skills[0].discrete
+        self.mean = stack(lambda s: s.obs_rms.mean)[:, None]
+        self.std = stack(lambda s: torch.sqrt(s.obs_rms.var + 1e-8))[:, None]
+        self.layers = {net: [(stack(lambda s: getattr(s, net)[k].weight).transpose(1, 2),
+                              stack(lambda s: getattr(s, net)[k].bias)[:, None]) for k in (0, 2, 4)]
+                       for net in ("actor", "critic")}
+        if not self.discrete:
+            self.logstd = stack(lambda s: s.actor_logstd[0])
+
+    def forward(self, net, x):
+        for k, (weight, bias) in enumerate(self.layers[net]):
+            x = torch.baddbmm(bias, x, weight)
+            x = torch.tanh(x) if k < 2 else x
+        return x
+
+    def act(self, obs, z, generator=None):
+        """As Skill.act, each env [e] with skill z[e]'s network."""
+        x = torch.clamp((obs[None] - self.mean) / self.std, -10.0, 10.0)  # [N, E, obs], RunningMeanStd.normalize
+        envs = torch.arange(len(z), device=obs.device)
+        out, value = self.forward("actor", x)[z, envs], self.forward("critic", x)[z, envs, 0]
+        if self.discrete:
+            dist = Categorical(logits=out, validate_args=False)
+            a = torch.multinomial(dist.probs.cpu(), 1, generator=generator).squeeze(-1).to(obs.device)
+            return a, dist.log_prob(a), value
+        dist = Normal(out, self.logstd[z].exp(), validate_args=False)
+        a = dist.mean + dist.stddev * torch.randn(dist.mean.shape, generator=generator).to(obs.device)
+        return a, dist.log_prob(a).sum(-1), value
 
 
 class RNDPair(nn.Module):
@@ -438,7 +487,10 @@ class SkillDynamics(nn.Module):
         self.delta_rms.update(next_obs - obs)
 
     def loss(self, obs, next_obs, z):
-        return -self.log_q(obs, next_obs).gather(1, z[:, None]).mean()
+        """-log q(s'-s | s, z) of each sample's own skill only (the reward needs all N; the fit does not)."""
+        x, delta = self.obs_rms.normalize(obs), self.delta_rms.normalize(next_obs - obs)
+        mean = self.net(torch.cat([x, F.one_hot(z, self.num_skills).float()], -1))
+        return -Normal(mean, 1.0).log_prob(delta).sum(-1).mean()
 
     def fit_inputs(self, obs, next_obs, z):
         return obs, next_obs, z
@@ -546,9 +598,13 @@ def policy_input(args, obs, z):
 
 
 @torch.no_grad()
-def act(args, state, obs, z, generator=None, greedy=False):
-    """Actions (sampled, or the mode), their log-probabilities and values, each env by its skill."""
+def act(args, state, obs, z, generator=None, greedy=False, stacked=None):
+    """Actions (sampled, or the mode), their log-probabilities and values, each env by its skill.
+    `stacked`: the skills as StackedSkills, for many independent networks acting at once."""
     z = z.to(obs.device)
+    if stacked is not None and not greedy:
+        action, logprobs, values = stacked.act(obs, z, generator)
+        return action, logprobs, values, state["skills"][0].env_action(action)
     parts = [(mask, state["skills"][n].act(policy_input(args, pick(obs, mask), pick(z, mask)), generator, greedy))
              for n, mask in groups(args, z)]
     if parts[0][0] is None:
@@ -580,9 +636,11 @@ def collect_rollout(envs, args, state, views, env_state, device):
     env_rewards = np.zeros((T, E), np.float32)
     terminated, truncated = np.zeros((T, E), bool), np.zeros((T, E), bool)
     obs, z = env_state["obs"], env_state["z"]
+    several = args.schedule == "parallel" and args.skill_nets == "independent"
+    stacked = StackedSkills(state["skills"]) if several else None
     for t in range(T):
         obs_t = torch.as_tensor(obs, device=device)
-        action, logprob, value, env_action = act(args, state, obs_t[:, views.policy], z)
+        action, logprob, value, env_action = act(args, state, obs_t[:, views.policy], z, stacked=stacked)
         raw_next, reward, term, trunc, info = envs.step(env_action)
         next_obs = views.encode(raw_next)
         obs_buf.append(obs_t)
@@ -656,6 +714,7 @@ def ppo_update(skill, optimizer, obs, actions, logprobs, values, advantages, ret
     batch_size = obs.shape[0]
     minibatch_size = min(minibatch_size, batch_size)
     x = skill.obs_rms.normalize(obs)  # the normaliser stays fixed during the update
+    params = [p for p in skill.parameters() if p.requires_grad]  # listed once, not per minibatch
     clipfracs = []
     for _ in range(args.update_epochs):
         order = torch.randperm(batch_size)
@@ -683,7 +742,7 @@ def ppo_update(skill, optimizer, obs, actions, logprobs, values, advantages, ret
             loss = pg_loss - args.ent_coef * entropy.mean() + args.vf_coef * v_loss
             optimizer.zero_grad()
             loss.backward()
-            nn.utils.clip_grad_norm_(skill.parameters(), args.max_grad_norm)
+            nn.utils.clip_grad_norm_(params, args.max_grad_norm)
             optimizer.step()
     return dict(policy_loss=pg_loss.item(), value_loss=v_loss.item(), entropy=entropy.mean().item(),
                 approx_kl=approx_kl.item(), clipfrac=float(np.mean(clipfracs)))
@@ -923,6 +982,8 @@ def evaluate(args, state, views, device, run_dir):
                       final_x=[float(np.mean([r[-1] for r in xs])) for xs in x],
                       episodic_return=[float(np.mean(r)) for r in returns])
         plot_x_positions(x, os.path.join(run_dir, "x_position.png"), f"{name} on {args.env_id}")
+        if args.capture_video:
+            record_videos(args, state, views, device, os.path.join(run_dir, "videos"))
     with open(os.path.join(run_dir, "eval.json"), "w") as f:
         json.dump(result, f, indent=2)
     return result
@@ -938,6 +999,34 @@ def plot_x_positions(x_per_skill, path, title):
             ax.plot(r, color=f"C{i % 10}", lw=1)
     ax.set(xlabel="time step", ylabel="x position", title=title)
     ax.figure.savefig(path, dpi=100, bbox_inches="tight")
+
+
+@torch.no_grad()
+def record_videos(args, state, views, device, folder):
+    """One episode of every skill, rendered off-screen, as videos/skill_<i>.mp4 (its own seeded
+    generator: the evaluation's numbers do not depend on whether videos are made)."""
+    import imageio
+    generator = torch.Generator().manual_seed(args.seed + 54321)
+    env = gym.make(args.env_id, render_mode="rgb_array", exclude_current_positions_from_observation=False)
+    os.makedirs(folder, exist_ok=True)
+    for i in range(args.num_skills):
+        obs, _ = env.reset(seed=20_000_003 + args.seed * 101 + i)
+        try:
+            frames = [env.render()]
+        except Exception as error:  # no GL backend: say which setting to change, not GL's traceback
+            fail(f"--capture-video could not render {args.env_id} with MUJOCO_GL="
+                 f"{os.environ.get('MUJOCO_GL', '')!r} ({type(error).__name__}: {error}); "
+                 "use MUJOCO_GL=egl (libegl1) or MUJOCO_GL=osmesa (libosmesa6)")
+        done, z = False, torch.full((1,), i, device=device)
+        while not done:
+            obs_t = torch.as_tensor(views.encode(obs[None]), device=device)
+            _, _, _, env_action = act(args, state, obs_t[:, views.policy], z, generator)
+            obs, _, terminated, truncated, _ = env.step(env_action[0])
+            frames.append(env.render())
+            done = terminated or truncated
+        imageio.mimwrite(os.path.join(folder, f"skill_{i}.mp4"), frames, fps=env.metadata["render_fps"],
+                         macro_block_size=1)
+    env.close()
 
 
 def log_evaluation(args, state, views, device, run_dir, writer):
@@ -991,7 +1080,8 @@ def main(args):
     if args.eval or args.resume:
         run_dir = args.eval or args.resume
         saved, payload = load_checkpoint(run_dir)
-        saved.eval, saved.resume, saved.cuda = args.eval, args.resume, args.cuda
+        for key in ("eval", "resume", "cuda", "capture_video"):  # this command's, not the saved run's
+            setattr(saved, key, getattr(args, key))
         args = saved
     args = resolve_args(args)
     run_dir = run_dir or os.path.join("runs", args.run_name)

@@ -280,7 +280,8 @@ def exploration_degradation(seeds, path):
 # ----------------------------------------------------------------------------- main
 def main(args):
     start = time.time()
-    jobs = [(maze, algo, seed) for maze in args.mazes for seed in args.seeds for algo in args.algos]
+    # seed after seed: a study stopped early has every maze and algorithm at its first seeds
+    jobs = [(maze, algo, seed) for seed in args.seeds for maze in args.mazes for algo in args.algos]
     print(f"{len(jobs)} runs of {args.total_timesteps:,} env steps, {args.workers} at a time", flush=True)
 
     def job(spec):

@@ -11,7 +11,7 @@ import rest
 
 
 def tiny_args(tmp_path, env_id, **overrides):
-    fields = dict(env_id=env_id, num_skills=2, epochs_per_skill=1, num_steps=128, num_minibatches=4,
+    fields = dict(env_id=env_id, num_skills=2, epochs_per_skill=1, num_envs=1, num_steps=128, num_minibatches=4,
                   update_epochs=2, model_steps=3, total_timesteps=128 * 5, run_name=str(tmp_path / env_id))
     fields.update(overrides)
     return rest.Args(**fields)
@@ -64,3 +64,36 @@ def test_ppo_trains_one_policy_on_the_environment_reward(tmp_path):
     result = rest.main(args)
     assert result["algo"] == "ppo" and len(result["episodic_return"]) == 1
     assert result["episodic_return"][0] > 0
+
+
+def gl_backend_works():
+    import gymnasium as gym
+    try:
+        env = gym.make("Hopper-v4", render_mode="rgb_array")
+        env.reset(seed=0)
+        env.render()
+        env.close()
+        return True
+    except Exception:
+        return False
+
+
+@pytest.mark.skipif(not gl_backend_works(), reason="no headless GL backend (MUJOCO_GL=egl or osmesa)")
+def test_capture_video_writes_one_mp4_per_skill_and_leaves_eval_unchanged(tmp_path):
+    """--capture-video: one rendered episode per skill; the evaluation's numbers are the same with and without it."""
+    import imageio.v3 as iio
+    args = tiny_args(tmp_path, "Hopper-v4")
+    trained = rest.main(args)
+    run_dir = os.path.join("runs", args.run_name)
+    assert rest.main(rest.Args(eval=run_dir, capture_video=True)) == trained
+    for i in range(args.num_skills):
+        frames = iio.imread(os.path.join(run_dir, "videos", f"skill_{i}.mp4"))
+        assert frames.ndim == 4 and frames.shape[0] >= 2 and frames.shape[-1] == 3
+        assert frames.std() > 10  # a rendered scene, not a blank frame
+
+
+def test_capture_video_is_refused_where_nothing_is_rendered(tmp_path):
+    """A maze has no renderer: one clear line, exit status 2."""
+    with pytest.raises(SystemExit) as error:
+        rest.resolve_args(rest.Args(env_id="DoorMaze-v0", capture_video=True))
+    assert error.value.code == 2

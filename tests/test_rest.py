@@ -441,3 +441,37 @@ def test_deep_rest_on_the_grid_world_ends_at_an_exact_rest_fixed_point(tmp_path,
         reward = gridworld.rest_reward(world, paths, skill, alpha=1.0)
         assert gridworld.best_response(world, reward, incumbent=path) == path
     assert gridworld.coverage(world, paths) >= 0.75  # every fixed point of this world covers 3 or 4 states
+
+
+def test_dads_fit_uses_the_own_skill_term_of_the_n_way_log_likelihood():
+    """DADS's fit (its own skill's log q only) equals the gathered N-way log q the reward uses."""
+    torch.manual_seed(0)
+    model = rest.SkillDynamics(2, 10, 32)
+    obs, next_obs, z = torch.rand(300, 2), torch.rand(300, 2), torch.randint(10, (300,))
+    model.update_statistics(obs, next_obs)
+    with torch.no_grad():
+        expected = -model.log_q(obs, next_obs).gather(1, z[:, None]).mean()
+        assert torch.allclose(model.loss(obs, next_obs, z), expected, atol=1e-6)
+
+
+@pytest.mark.parametrize("env_id", ["DoorMaze-v0", "GridWorld2x2-v0"])
+def test_stacked_skills_act_as_each_env_s_own_network(env_id):
+    """The parallel schedule's batched acting: every env gets its own skill's log-prob and value."""
+    torch.manual_seed(0)
+    args = rest.resolve_args(rest.Args(env_id=env_id, algo="diayn", skill_nets="independent"))
+    envs = rest.make_envs(args, 2)
+    views = rest.Views(rest.env_family(env_id), envs.single_observation_space)
+    dim = views.encode(envs.single_observation_space.sample()[None])[:, views.policy].shape[1]
+    state = rest.new_state(args, dim, 2, envs.single_action_space, "cpu")
+    for skill in state["skills"]:  # ten different networks and normalisers
+        for p in skill.parameters():
+            p.data += 0.3 * torch.randn_like(p)
+        skill.obs_rms.update(torch.randn(50, dim) * 2 + 1)
+    obs, z = torch.rand(64, dim), torch.randint(args.num_skills, (64,))
+    action, logprob, value = rest.StackedSkills(state["skills"]).act(obs, z, torch.Generator().manual_seed(3))
+    for e in range(64):
+        skill = state["skills"][int(z[e])]
+        with torch.no_grad():
+            dist = skill.distribution(obs[e:e + 1])
+            assert torch.allclose(skill.log_prob(dist, action[e:e + 1]), logprob[e:e + 1], atol=1e-5)
+            assert torch.allclose(skill.value(obs[e:e + 1]), value[e:e + 1], atol=1e-5)

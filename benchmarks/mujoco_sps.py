@@ -1,0 +1,85 @@
+"""How close rest.py's ReST training on MuJoCo comes to the physics' own speed.
+
+    python benchmarks/mujoco_sps.py                        # Hopper-v4, N = 10, 61,440 steps per setting
+    python benchmarks/mujoco_sps.py --env-id Walker2d-v4 --total-timesteps 81920
+
+Prints, measured one after the other in this one process:
+  raw        Hopper-v4 stepped with random actions, one env, nothing else (the physical limit of one env)
+  cleanrl    ReST (N = 10) at CleanRL's PPO settings: 1 env, 2048 steps, 32 minibatches, 10 epochs
+  defaults   ReST (N = 10) at rest.py's own MuJoCo defaults (rest.PRESETS["mujoco"])
+and each training rate as a ratio to the raw rate. A training rate counts every environment step
+of the run (the initial RND phase included) over the training wall time, the final evaluation
+excluded (it is the same for both settings and not training).
+"""
+
+import argparse
+import os
+import sys
+import tempfile
+import time
+
+import gymnasium as gym
+import numpy as np
+
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+import rest  # noqa: E402
+
+CLEANRL = dict(num_envs=1, num_steps=2048, num_minibatches=32, update_epochs=10)
+
+
+def raw_rate(env_id, steps, seed):
+    env = gym.make(env_id, exclude_current_positions_from_observation=False)
+    env.reset(seed=seed)
+    env.action_space.seed(seed)
+    actions = [env.action_space.sample() for _ in range(steps)]
+    start = time.perf_counter()
+    for action in actions:
+        _, _, terminated, truncated, _ = env.step(action)
+        if terminated or truncated:
+            env.reset()
+    seconds = time.perf_counter() - start
+    env.close()
+    return steps / seconds
+
+
+def training_rate(env_id, total_timesteps, seed, **overrides):
+    """env steps / s of a ReST run, its final evaluation's time taken out."""
+    evaluation = [0.0]
+    original = rest.log_evaluation
+
+    def timed(*args, **kwargs):
+        start = time.perf_counter()
+        result = original(*args, **kwargs)
+        evaluation[0] += time.perf_counter() - start
+        return result
+
+    rest.log_evaluation = timed
+    try:
+        with tempfile.TemporaryDirectory() as folder:
+            args = rest.Args(env_id=env_id, total_timesteps=total_timesteps, seed=seed, eval_every_rounds=10**6,
+                             run_name=os.path.join(folder, "run"), **overrides)
+            start = time.perf_counter()
+            rest.main(args)
+            wall = time.perf_counter() - start - evaluation[0]
+    finally:
+        rest.log_evaluation = original
+    return args.total_timesteps // (args.num_envs * args.num_steps) * args.num_envs * args.num_steps / wall
+
+
+if __name__ == "__main__":
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--env-id", default="Hopper-v4")
+    parser.add_argument("--total-timesteps", type=int, default=61_440)
+    parser.add_argument("--seed", type=int, default=1)
+    options = parser.parse_args()
+    defaults = {k: rest.PRESETS["mujoco"][k] for k in CLEANRL}
+    raw = raw_rate(options.env_id, 20_000, options.seed)
+    cleanrl = training_rate(options.env_id, options.total_timesteps, options.seed, **CLEANRL)
+    own = training_rate(options.env_id, options.total_timesteps, options.seed)
+    raw_after = raw_rate(options.env_id, 20_000, options.seed)  # the machine's load may have changed
+    raw, raw_before = float(np.mean([raw, raw_after])), raw
+    print(f"{options.env_id}, N = 10, {options.total_timesteps:,} env steps per training run, torch threads "
+          f"{rest.Args.threads}")
+    print(f"  raw env, random actions     {raw:8,.0f} env-steps/s  (before {raw_before:,.0f}, after {raw_after:,.0f})")
+    print(f"  ReST, CleanRL settings      {cleanrl:8,.0f} env-steps/s  {cleanrl / raw:.3f} of raw   {CLEANRL}")
+    print(f"  ReST, rest.py defaults      {own:8,.0f} env-steps/s  {own / raw:.3f} of raw   {defaults}")
