@@ -1080,6 +1080,8 @@ def main(args):
     if args.eval or args.resume:
         run_dir = args.eval or args.resume
         saved, payload = load_checkpoint(run_dir)
+        if args.resume and not payload["optimizers"]:
+            fail(f"{run_dir!r} holds an evaluation-only checkpoint (no optimiser state): --eval it, or train anew")
         for key in ("eval", "resume", "cuda", "capture_video"):  # this command's, not the saved run's
             setattr(saved, key, getattr(args, key))
         args = saved
