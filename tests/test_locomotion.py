@@ -97,3 +97,18 @@ def test_capture_video_is_refused_where_nothing_is_rendered(tmp_path):
     with pytest.raises(SystemExit) as error:
         rest.resolve_args(rest.Args(env_id="DoorMaze-v0", capture_video=True))
     assert error.value.code == 2
+
+
+@pytest.mark.parametrize("algo", ["rest", "diayn"])
+def test_shipped_hopper_checkpoints_evaluate_to_their_eval_json(tmp_path, algo):
+    """Issue 6: the evaluation-only runs in results/checkpoints (notebook 03 loads them) reproduce their numbers."""
+    shipped = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "results", "checkpoints",
+                           f"Hopper-v4__{algo}")
+    copy = tmp_path / algo
+    copy.mkdir()
+    for name in ("checkpoint.pt", "eval.json"):
+        (copy / name).write_bytes(open(os.path.join(shipped, name), "rb").read())
+    with open(copy / "eval.json") as f:
+        saved = json.load(f)
+    assert saved["env_steps"] == 999_424 and len(saved["max_abs_x"]) == 10
+    assert rest.main(rest.Args(eval=str(copy))) == saved
