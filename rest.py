@@ -804,9 +804,10 @@ def train_iteration(envs, views, args, state, env_state, device, writer):
         prefix = f"skill_{int(z[0])}" if args.schedule == "recurrent" else "skills"
         for key, value in stats.items():
             writer.add_scalar(f"{prefix}/{key}", value, state["global_step"])
-        for episode_return, episode_length in env_state["finished"]:
-            writer.add_scalar("charts/episodic_return", episode_return, state["global_step"])
-            writer.add_scalar("charts/episodic_length", episode_length, state["global_step"])
+        if env_state["finished"]:  # one mean per iteration, not one event per episode (64 per maze rollout)
+            returns, lengths = zip(*env_state["finished"])
+            writer.add_scalar("charts/episodic_return", float(np.mean(returns)), state["global_step"])
+            writer.add_scalar("charts/episodic_length", float(np.mean(lengths)), state["global_step"])
     stats["episodic_return"] = (float(np.mean([r for r, _ in env_state["finished"]]))
                                 if env_state["finished"] else float("nan"))
     env_state["finished"] = []

@@ -2,15 +2,20 @@
 
     python benchmarks/train_sps.py                       # ReST, N = 10, DoorMaze, 400k steps
     python benchmarks/train_sps.py --algo diayn --total-timesteps 200000
+    python benchmarks/train_sps.py --algo diayn --skill-nets independent  # DIAYN-i
+    python benchmarks/train_sps.py --baseline /tmp/old_rest.py            # against another rest.py, side by side
 
 Prints env-steps/s over the whole run (the initial RND phase included) and the share of wall time
 spent in the rollout, the reward (Eq. 7 and GAE), the PPO update and the reward-model update.
 Then measures three ways of computing every skill's RND error on one batch (Eq. 7 needs all N):
 a Python loop over the N pairs (what rest.py does), torch.func.vmap over the stacked pairs, and
 one batched matrix product per layer over the stacked weights; all three must agree.
+With --baseline, the same run is timed alternately with this rest.py and the given one
+(`git show HEAD~1:rest.py > /tmp/old_rest.py`), --repeats times each, and the ratio printed.
 """
 
 import argparse
+import importlib.util
 import os
 import sys
 import tempfile
@@ -22,9 +27,10 @@ sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 import rest  # noqa: E402
 
 
-def training_split(algo, env_id, total_timesteps, seed):
+def training_split(module, total_timesteps, seed, **flags):
+    """Wall time of one training run of `module` (rest.py, or a baseline copy) and its split."""
     totals = dict(time_rollout=0.0, time_reward=0.0, time_ppo=0.0, time_model=0.0)
-    original = rest.train_iteration
+    original = module.train_iteration
 
     def timed(*args, **kwargs):
         stats = original(*args, **kwargs)
@@ -32,15 +38,24 @@ def training_split(algo, env_id, total_timesteps, seed):
             totals[key] += stats[key]
         return stats
 
-    rest.train_iteration = timed
-    with tempfile.TemporaryDirectory() as folder:
-        args = rest.Args(env_id=env_id, algo=algo, total_timesteps=total_timesteps, seed=seed,
-                         eval_every_rounds=10**6, run_name=os.path.join(folder, "run"))
-        start = time.perf_counter()
-        rest.main(args)
-        wall = time.perf_counter() - start
-    rest.train_iteration = original
+    module.train_iteration = timed
+    try:
+        with tempfile.TemporaryDirectory() as folder:
+            args = module.Args(total_timesteps=total_timesteps, seed=seed, eval_every_rounds=10**6,
+                               run_name=os.path.join(folder, "run"), **flags)
+            start = time.perf_counter()
+            module.main(args)
+            wall = time.perf_counter() - start
+    finally:
+        module.train_iteration = original
     return wall, totals
+
+
+def load_baseline(path):
+    spec = importlib.util.spec_from_file_location("rest_baseline", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
 
 
 def stacked_bmm_errors(rnds, obs):
@@ -96,14 +111,33 @@ if __name__ == "__main__":
     parser.add_argument("--env-id", default="DoorMaze-v0")
     parser.add_argument("--total-timesteps", type=int, default=400_000)
     parser.add_argument("--seed", type=int, default=1)
+    parser.add_argument("--skill-nets", choices=["shared", "independent"], default=None,
+                        help="rest.py's default for the algorithm when left out")
+    parser.add_argument("--schedule", choices=["recurrent", "parallel"], default=None,
+                        help="rest.py's default for the algorithm when left out")
+    parser.add_argument("--baseline", default=None, help="another rest.py to time side by side with this one")
+    parser.add_argument("--repeats", type=int, default=2, help="runs of each, alternating, with --baseline")
     options = parser.parse_args()
+    flags = dict(env_id=options.env_id, algo=options.algo, skill_nets=options.skill_nets, schedule=options.schedule)
     print(f"torch threads {rest.Args.threads} (rest.py default), {options.algo} on {options.env_id}, N = 10, "
+          f"skill nets {options.skill_nets or 'default'}, schedule {options.schedule or 'default'}, "
           f"{options.total_timesteps} env steps")
-    wall, totals = training_split(options.algo, options.env_id, options.total_timesteps, options.seed)
+    wall, totals = training_split(rest, options.total_timesteps, options.seed, **flags)
     print(f"end to end: {options.total_timesteps / wall:,.0f} env-steps/s ({wall:.1f} s)")
     for key, value in totals.items():
         print(f"  {key[5:]:<8} {value:7.2f} s  {100 * value / wall:5.1f}% of wall")
     print(f"  other    {wall - sum(totals.values()):7.2f} s  (initial RND phase, evaluation, checkpoints, logging)")
+    if options.baseline:
+        baseline = load_baseline(options.baseline)
+        walls = {"this rest.py": [wall], options.baseline: []}
+        for k in range(options.repeats):
+            walls[options.baseline].append(training_split(baseline, options.total_timesteps, options.seed, **flags)[0])
+            if k + 1 < options.repeats:
+                walls["this rest.py"].append(training_split(rest, options.total_timesteps, options.seed, **flags)[0])
+        for name, seconds in walls.items():
+            print(f"  {name:<28} {', '.join(f'{options.total_timesteps / w:,.0f}' for w in seconds)} env-steps/s")
+        ratio = sum(walls[options.baseline]) / sum(walls["this rest.py"])
+        print(f"  this rest.py / baseline: {ratio:.3f}x (total wall of the alternating runs)")
     print("every skill's RND error on one rollout (N = 10, 3200 states):")
     for name, seconds in error_options(10, 3200).items():
         print(f"  {name:<28} {1000 * seconds:6.2f} ms")
