@@ -800,16 +800,16 @@ def train_iteration(envs, views, args, state, env_state, device, writer):
     record_visitation(args, state, next_model, z)
     stats.update(intrinsic_reward=reward.mean().item(), time_rollout=t1 - t0, time_reward=t2 - t1,
                  time_ppo=t3 - t2, time_model=t4 - t3)
+    finished = np.array(env_state["finished"], dtype=np.float64).reshape(-1, 2)  # (return, length) per episode
+    mean_return = float(finished[:, 0].mean()) if len(finished) else float("nan")
     if writer is not None:
         prefix = f"skill_{int(z[0])}" if args.schedule == "recurrent" else "skills"
         for key, value in stats.items():
             writer.add_scalar(f"{prefix}/{key}", value, state["global_step"])
-        if env_state["finished"]:  # one mean per iteration, not one event per episode (64 per maze rollout)
-            returns, lengths = zip(*env_state["finished"])
-            writer.add_scalar("charts/episodic_return", float(np.mean(returns)), state["global_step"])
-            writer.add_scalar("charts/episodic_length", float(np.mean(lengths)), state["global_step"])
-    stats["episodic_return"] = (float(np.mean([r for r, _ in env_state["finished"]]))
-                                if env_state["finished"] else float("nan"))
+        if len(finished):  # one mean per iteration, not one event per episode (64 per maze rollout)
+            writer.add_scalar("charts/episodic_return", mean_return, state["global_step"])
+            writer.add_scalar("charts/episodic_length", float(finished[:, 1].mean()), state["global_step"])
+    stats["episodic_return"] = mean_return
     env_state["finished"] = []
     return stats
 

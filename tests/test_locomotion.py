@@ -2,6 +2,7 @@
 
 import json
 import os
+import shutil
 
 import numpy as np
 import pytest
@@ -107,7 +108,7 @@ def test_shipped_hopper_checkpoints_evaluate_to_their_eval_json(tmp_path, algo):
     copy = tmp_path / algo
     copy.mkdir()
     for name in ("checkpoint.pt", "eval.json"):
-        (copy / name).write_bytes(open(os.path.join(shipped, name), "rb").read())
+        shutil.copyfile(os.path.join(shipped, name), copy / name)
     with open(copy / "eval.json") as f:
         saved = json.load(f)
     assert saved["env_steps"] == 999_424 and len(saved["max_abs_x"]) == 10
