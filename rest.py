@@ -34,7 +34,6 @@ import torch
 import torch.nn as nn
 import torch.nn.functional as F
 import tyro
-from gymnasium.vector import AutoresetMode
 from torch.distributions import Categorical, Normal
 
 import gridworld  # noqa: F401  (registers GridWorld2x2-v0 and GridWorld-v0)
@@ -229,14 +228,48 @@ def resolve_args(args):
 
 # ----------------------------------------------------------------------------- environments
 def make_envs(args, num_envs):
-    """A gymnasium VectorEnv with same-step autoreset: on the step an episode ends, `obs` is
-    already the next episode's first observation and infos['final_obs'] holds the real last one."""
+    """A vector of envs with same-step autoreset: on the step an episode ends, `obs` is already
+    the next episode's first observation and infos['final_obs'] holds the real last one."""
     family = env_family(args.env_id)
     if family == "maze":
         return gym.make_vec(args.env_id, num_envs=num_envs)  # mazes.py's natively batched env
     kwargs = {"exclude_current_positions_from_observation": False} if family == "mujoco" else {}
-    return gym.make_vec(args.env_id, num_envs=num_envs, vectorization_mode="sync",
-                        vector_kwargs={"autoreset_mode": AutoresetMode.SAME_STEP}, **kwargs)
+    return EnvLoop([gym.make(args.env_id, **kwargs) for _ in range(num_envs)])
+
+
+class EnvLoop:
+    """gym.make envs stepped one after the other, as gymnasium's SyncVectorEnv with
+    autoreset_mode SAME_STEP steps them (reset(seed=s) seeds env k with s + k; an ended episode
+    is reset at once, infos['final_obs'] / infos['_final_obs'] hold its last observation), the
+    same numbers, without SyncVectorEnv's generic batching of spaces and infos: it costs 40%
+    more time than a bare Hopper step (benchmarks/mujoco_sps.py). Other infos are dropped."""
+
+    def __init__(self, envs):
+        self.envs, self.num_envs = envs, len(envs)
+        self.single_observation_space, self.single_action_space = envs[0].observation_space, envs[0].action_space
+
+    def reset(self, seed=None):
+        return np.stack([env.reset(seed=None if seed is None else seed + k)[0] for k, env in enumerate(self.envs)]), {}
+
+    def step(self, actions):
+        rewards, terminated, truncated = np.zeros(self.num_envs), np.zeros(self.num_envs, bool), np.zeros(self.num_envs, bool)
+        observations, final = [], {}
+        for k, (env, action) in enumerate(zip(self.envs, actions)):
+            obs, rewards[k], terminated[k], truncated[k], _ = env.step(action)
+            if terminated[k] or truncated[k]:
+                final[k], (obs, _) = obs, env.reset()
+            observations.append(obs)
+        observations, infos = np.stack(observations), {}
+        if final:
+            infos["final_obs"] = np.empty(self.num_envs, dtype=object)
+            infos["_final_obs"] = np.isin(np.arange(self.num_envs), list(final))
+            for k, obs in final.items():
+                infos["final_obs"][k] = obs
+        return observations, rewards, terminated, truncated, infos
+
+    def close(self):
+        for env in self.envs:
+            env.close()
 
 
 class Views:
@@ -301,6 +334,9 @@ class RunningMeanStd(nn.Module):
         return torch.clamp((x - self.mean) / torch.sqrt(self.var + 1e-8), -clip, clip)
 
 
+LOG_SQRT_2PI = 0.5 * math.log(2 * math.pi)
+
+
 class Skill(nn.Module):
     """A skill's policy and value networks (pi_i), with its observation normaliser and return
     statistics: everything one skill learns lives here, so one skill can change while the
@@ -335,16 +371,33 @@ class Skill(nn.Module):
         return Normal(logits, self.actor_logstd.expand_as(logits).exp(), validate_args=False)
 
     def act(self, obs, generator=None, greedy=False):
-        """Action (sampled, or the mode), its log-probability and the value, normalising once."""
+        """Action (sampled, or the mode), its log-probability and the value, normalising once.
+        A Gaussian action is mean + std * eps and its log-probability is written out from eps:
+        the rollout calls this every step, and building a Normal costs more than these formulas."""
         x = self.obs_rms.normalize(obs)
-        dist = self.distribution(x, normalized=True)
+        value = self.critic(x).squeeze(-1)
+        if self.discrete:
+            dist = self.distribution(x, normalized=True)
+            if greedy:
+                a = dist.probs.argmax(-1)
+            else:  # drawn on the CPU (a seeded evaluation generator is a CPU one)
+                a = torch.multinomial(dist.probs.cpu(), 1, generator=generator).squeeze(-1).to(x.device)
+            return a, dist.log_prob(a), value
+        mean = self.actor(x)
         if greedy:
-            a = dist.probs.argmax(-1) if self.discrete else dist.mean
-        elif self.discrete:  # drawn on the CPU (a seeded evaluation generator is a CPU one)
-            a = torch.multinomial(dist.probs.cpu(), 1, generator=generator).squeeze(-1).to(x.device)
-        else:
-            a = dist.mean + dist.stddev * torch.randn(dist.mean.shape, generator=generator).to(x.device)
-        return a, self.log_prob(dist, a), self.critic(x).squeeze(-1)
+            return mean, (-self.actor_logstd - LOG_SQRT_2PI).sum(-1).expand(len(x)), value
+        eps = torch.randn(mean.shape, generator=generator).to(x.device)
+        return mean + self.actor_logstd.exp() * eps, (-0.5 * eps**2 - self.actor_logstd - LOG_SQRT_2PI).sum(-1), value
+
+    def log_prob_entropy(self, x, action):
+        """log pi(a|s) and the entropy of pi(.|s) at normalised observations x (the PPO update),
+        the Gaussian's in closed form for the same reason as in act()."""
+        if self.discrete:
+            dist = self.distribution(x, normalized=True)
+            return dist.log_prob(action), dist.entropy()
+        mean, logstd = self.actor(x), self.actor_logstd
+        logprob = (-0.5 * ((action - mean) / logstd.exp()) ** 2 - logstd - LOG_SQRT_2PI).sum(-1)
+        return logprob, (0.5 + LOG_SQRT_2PI + logstd).sum(-1).expand(len(x))
 
     def log_prob(self, dist, action):
         return dist.log_prob(action) if self.discrete else dist.log_prob(action).sum(-1)
@@ -356,42 +409,55 @@ class Skill(nn.Module):
         return torch.max(torch.min(action, self.action_high), self.action_low).cpu().numpy()
 
 
-class StackedSkills:
-    """N independent skills acting at once, as in the parallel schedule (DIAYN-i, DADS-i, ReST
-    parallel): every network's layers stacked, every network run on every env by one batched
-    matrix product per layer, then each env keeps the output of its own skill's network. Ten
-    tiny networks cost about one this way; built once per rollout (the weights are fixed then)."""
+class ActingCopy:
+    """The networks that act in one rollout, frozen as numpy arrays (their weights are fixed for
+    the whole rollout). Acting needs no gradients, and on a rollout's small batches (1 to 64 envs)
+    numpy costs 3-4x less per step than torch's per-operation dispatch (benchmarks/act_speed.py).
+    The layers of several networks are stacked, so N independent skills acting at once (the
+    parallel schedule of DIAYN-i, DADS-i, ReST parallel) cost one batched matrix product per
+    layer; each env then keeps the output of its own skill's network. The same random numbers as
+    Skill.act (torch's generator draws eps), so it acts as the torch networks do up to rounding;
+    evaluation acts with the torch networks themselves."""
 
-    def __init__(self, skills):
+    def __init__(self, args, skills, skill=None):
+        """skill: the one skill every env acts with (the recurrent schedule), or None: each env's own."""
+        self.discrete, self.num_skills = skills[0].discrete, args.num_skills
+        self.shared = args.skill_nets == "shared"
+        self.single = not self.shared and skill is not None  # one network acts for every env
+        nets = [skills[skill]] if self.single else skills
+
         def stack(get):
-            return torch.stack([get(skill) for skill in skills])
-        self.discrete = skills[0].discrete
+            return np.stack([get(net).detach().cpu().numpy() for net in nets])
         self.mean = stack(lambda s: s.obs_rms.mean)[:, None]
         self.std = stack(lambda s: torch.sqrt(s.obs_rms.var + 1e-8))[:, None]
-        self.layers = {net: [(stack(lambda s: getattr(s, net)[k].weight).transpose(1, 2),
+        self.layers = {net: [(stack(lambda s: getattr(s, net)[k].weight).transpose(0, 2, 1),
                               stack(lambda s: getattr(s, net)[k].bias)[:, None]) for k in (0, 2, 4)]
                        for net in ("actor", "critic")}
         if not self.discrete:
             self.logstd = stack(lambda s: s.actor_logstd[0])
+            self.low, self.high = skills[0].action_low.cpu().numpy(), skills[0].action_high.cpu().numpy()
 
     def forward(self, net, x):
         for k, (weight, bias) in enumerate(self.layers[net]):
-            x = torch.baddbmm(bias, x, weight)
-            x = torch.tanh(x) if k < 2 else x
+            x = np.matmul(x, weight) + bias
+            x = np.tanh(x) if k < 2 else x
         return x
 
     def act(self, obs, z, generator=None):
-        """As Skill.act, each env [e] with skill z[e]'s network."""
-        x = torch.clamp((obs[None] - self.mean) / self.std, -10.0, 10.0)  # [N, E, obs], RunningMeanStd.normalize
-        envs = torch.arange(len(z), device=obs.device)
-        out, value = self.forward("actor", x)[z, envs], self.forward("critic", x)[z, envs, 0]
+        """As Skill.act, env e with skill z[e]'s network: numpy (action, log-prob, value, env action)."""
+        if self.shared:  # a shared network also sees the one-hot skill (policy_input)
+            obs = np.concatenate([obs, np.eye(self.num_skills, dtype=np.float32)[z]], 1)
+        x = np.clip((obs[None] - self.mean) / self.std, -10.0, 10.0)  # [nets, E, obs], RunningMeanStd.normalize
+        pick = (0, slice(None)) if self.single or self.shared else (z, np.arange(len(z)))
+        out, value = self.forward("actor", x)[pick], self.forward("critic", x)[pick][:, 0]
         if self.discrete:
-            dist = Categorical(logits=out, validate_args=False)
-            a = torch.multinomial(dist.probs.cpu(), 1, generator=generator).squeeze(-1).to(obs.device)
-            return a, dist.log_prob(a), value
-        dist = Normal(out, self.logstd[z].exp(), validate_args=False)
-        a = dist.mean + dist.stddev * torch.randn(dist.mean.shape, generator=generator).to(obs.device)
-        return a, dist.log_prob(a).sum(-1), value
+            dist = Categorical(logits=torch.from_numpy(out), validate_args=False)
+            a = torch.multinomial(dist.probs, 1, generator=generator).squeeze(-1)
+            return a.numpy(), dist.log_prob(a).numpy(), value, a.numpy()
+        logstd = self.logstd[0 if self.single or self.shared else z]
+        eps = torch.randn(out.shape, generator=generator).numpy()
+        a = out + np.exp(logstd) * eps
+        return a, (-0.5 * eps**2 - logstd - LOG_SQRT_2PI).sum(-1), value, np.minimum(np.maximum(a, self.low), self.high)
 
 
 class RNDPair(nn.Module):
@@ -504,7 +570,11 @@ def rest_reward(errors, skill, alpha, hard_min=False):
     """ReST's reward of skill i for every next state s_{t+1} of a batch.
     errors: [N, B], row j = skill j's RND error ||f^_j(s_{t+1}) - f_j(s_{t+1})||^2.
     Only the OTHER skills j != i count: skill i's own RND never enters its reward."""
-    others = torch.cat([errors[:skill], errors[skill + 1:]])
+    return soft_min(torch.cat([errors[:skill], errors[skill + 1:]]), alpha, hard_min)
+
+
+def soft_min(others, alpha, hard_min=False):
+    """[B] reward from the other skills' errors [N-1, B]: Eq. 7, or Eq. 6 with hard_min."""
     if hard_min:
         return others.min(0).values  # Eq. 6
     # Eq. 7: -log[(1/(N-1)) sum_{j != i} exp(-alpha e_j)], as a log-sum-exp so huge errors stay finite
@@ -533,9 +603,13 @@ def all_rnd_errors(rnds, obs):
 def intrinsic_reward(args, state, obs, next_obs, z):
     """The per-step reward of the algorithm, for flat batches of model views of s, s' and skills z."""
     if args.algo == "rest":
+        skills = z.unique().tolist()
+        if len(skills) == 1:  # one skill acted (the recurrent schedule): its own RND pair is not even run
+            others = [rnd for j, rnd in enumerate(state["models"]) if j != skills[0]]
+            return soft_min(all_rnd_errors(others, next_obs), args.alpha, args.hard_min)  # Eq. 7
         errors = all_rnd_errors(state["models"], next_obs)
         reward = torch.zeros(next_obs.shape[0], device=next_obs.device)
-        for skill in z.unique().tolist():
+        for skill in skills:
             mask = z == skill
             reward[mask] = rest_reward(errors[:, mask], skill, args.alpha, args.hard_min)  # Eq. 7
         return reward
@@ -598,13 +672,10 @@ def policy_input(args, obs, z):
 
 
 @torch.no_grad()
-def act(args, state, obs, z, generator=None, greedy=False, stacked=None):
-    """Actions (sampled, or the mode), their log-probabilities and values, each env by its skill.
-    `stacked`: the skills as StackedSkills, for many independent networks acting at once."""
+def act(args, state, obs, z, generator=None, greedy=False):
+    """Actions (sampled, or the mode), their log-probabilities and values, each env by its skill,
+    with the torch networks (evaluation; the training rollout acts through an ActingCopy)."""
     z = z.to(obs.device)
-    if stacked is not None and not greedy:
-        action, logprobs, values = stacked.act(obs, z, generator)
-        return action, logprobs, values, state["skills"][0].env_action(action)
     parts = [(mask, state["skills"][n].act(policy_input(args, pick(obs, mask), pick(z, mask)), generator, greedy))
              for n, mask in groups(args, z)]
     if parts[0][0] is None:
@@ -636,16 +707,15 @@ def collect_rollout(envs, args, state, views, env_state, device):
     env_rewards = np.zeros((T, E), np.float32)
     terminated, truncated = np.zeros((T, E), bool), np.zeros((T, E), bool)
     obs, z = env_state["obs"], env_state["z"]
-    several = args.schedule == "parallel" and args.skill_nets == "independent"
-    stacked = StackedSkills(state["skills"]) if several else None
+    acting = ActingCopy(args, state["skills"], int(z[0]) if args.schedule == "recurrent" else None)
+    z_numpy = z.cpu().numpy()
     for t in range(T):
-        obs_t = torch.as_tensor(obs, device=device)
-        action, logprob, value, env_action = act(args, state, obs_t[:, views.policy], z, stacked=stacked)
+        action, logprob, value, env_action = acting.act(obs[:, views.policy], z_numpy)
         raw_next, reward, term, trunc, info = envs.step(env_action)
         next_obs = views.encode(raw_next)
-        obs_buf.append(obs_t)
+        obs_buf.append(obs)
         next_buf.append(views.real_next(next_obs, info))
-        z_buf.append(z.clone())
+        z_buf.append(z)  # never changed in place: a new episode's skill makes a new tensor
         actions.append(action)
         logprobs.append(logprob)
         values.append(value)
@@ -660,14 +730,15 @@ def collect_rollout(envs, args, state, views, env_state, device):
             z = z.clone()
             z[torch.as_tensor(done, device=z.device)] = torch.randint(args.num_skills, (int(done.sum()),),
                                                                        device=z.device)
+            z_numpy = z.cpu().numpy()
         obs = next_obs
     env_state["obs"], env_state["z"] = obs, z
-    return dict(obs=torch.stack(obs_buf), next_obs=torch.as_tensor(np.stack(next_buf), device=device),
-                z=torch.stack(z_buf), actions=torch.stack(actions), logprobs=torch.stack(logprobs),
-                values=torch.stack(values),
-                env_rewards=torch.as_tensor(env_rewards, device=device),
-                terminated=torch.as_tensor(terminated, device=device),
-                truncated=torch.as_tensor(truncated, device=device))
+
+    def tensor(arrays):
+        return torch.as_tensor(np.stack(arrays), device=device)
+    return dict(obs=tensor(obs_buf), next_obs=tensor(next_buf), z=torch.stack(z_buf), actions=tensor(actions),
+                logprobs=tensor(logprobs), values=tensor(values), env_rewards=tensor(env_rewards),
+                terminated=tensor(terminated), truncated=tensor(truncated))
 
 
 def scale_rewards(args, state, rewards, dones, z, env_state):
@@ -717,28 +788,27 @@ def ppo_update(skill, optimizer, obs, actions, logprobs, values, advantages, ret
     params = [p for p in skill.parameters() if p.requires_grad]  # listed once, not per minibatch
     clipfracs = []
     for _ in range(args.update_epochs):
-        order = torch.randperm(batch_size)
+        order = torch.randperm(batch_size)  # shuffled once per epoch; each minibatch a slice of it
+        shuffled = [t[order] for t in (x, actions, logprobs, advantages, values, returns)]
         for start in range(0, batch_size - minibatch_size + 1, minibatch_size):
-            mb = order[start:start + minibatch_size]
-            dist = skill.distribution(x[mb], normalized=True)
-            newlogprob, entropy = skill.log_prob(dist, actions[mb]), dist.entropy()
-            entropy = entropy if skill.discrete else entropy.sum(-1)
-            logratio = newlogprob - logprobs[mb]
+            mb_x, mb_actions, mb_logprobs, mb_adv, mb_values, mb_returns = (
+                t[start:start + minibatch_size] for t in shuffled)
+            newlogprob, entropy = skill.log_prob_entropy(mb_x, mb_actions)
+            logratio = newlogprob - mb_logprobs
             ratio = logratio.exp()
             with torch.no_grad():
                 approx_kl = ((ratio - 1) - logratio).mean()
                 clipfracs.append(((ratio - 1.0).abs() > args.clip_coef).float().mean().item())
-            mb_adv = advantages[mb]
-            if args.norm_adv and len(mb) > 1:
+            if args.norm_adv and minibatch_size > 1:
                 mb_adv = (mb_adv - mb_adv.mean()) / (mb_adv.std() + 1e-8)
             pg_loss = torch.max(-mb_adv * ratio,
                                 -mb_adv * torch.clamp(ratio, 1 - args.clip_coef, 1 + args.clip_coef)).mean()
-            newvalue = skill.critic(x[mb]).squeeze(-1)
+            newvalue = skill.critic(mb_x).squeeze(-1)
             if args.clip_vloss:
-                v_clipped = values[mb] + torch.clamp(newvalue - values[mb], -args.clip_coef, args.clip_coef)
-                v_loss = 0.5 * torch.max((newvalue - returns[mb]) ** 2, (v_clipped - returns[mb]) ** 2).mean()
+                v_clipped = mb_values + torch.clamp(newvalue - mb_values, -args.clip_coef, args.clip_coef)
+                v_loss = 0.5 * torch.max((newvalue - mb_returns) ** 2, (v_clipped - mb_returns) ** 2).mean()
             else:
-                v_loss = 0.5 * ((newvalue - returns[mb]) ** 2).mean()
+                v_loss = 0.5 * ((newvalue - mb_returns) ** 2).mean()
             loss = pg_loss - args.ent_coef * entropy.mean() + args.vf_coef * v_loss
             optimizer.zero_grad()
             loss.backward()
@@ -769,13 +839,15 @@ def train_iteration(envs, views, args, state, env_state, device, writer):
     if args.normalize_reward:
         scaled = scale_rewards(args, state, scaled, dones, batch["z"], env_state)
     values = batch["values"]
+    # a truncation (time limit) bootstraps from the value of the real final observation
+    bootstrap = (batch["truncated"] & ~batch["terminated"]).flatten()
+    final_values = torch.zeros(T * E, device=device)
     with torch.no_grad():
-        final_values = values_of(args, state, next_policy, z).view(T, E)
+        if bootstrap.any():
+            final_values[bootstrap] = values_of(args, state, next_policy[bootstrap], z[bootstrap])
         next_obs = torch.as_tensor(env_state["obs"], device=device)[:, views.policy]
         next_value = values_of(args, state, next_obs, env_state["z"])
-    # a truncation (time limit) bootstraps from the value of the real final observation
-    bootstrap = (batch["truncated"] & ~batch["terminated"]).float()
-    advantages, returns = compute_gae(scaled + args.gamma * final_values * bootstrap, values, next_value,
+    advantages, returns = compute_gae(scaled + args.gamma * final_values.view(T, E), values, next_value,
                                       dones, args.gamma, args.gae_lambda)
     t2 = time.time()
     per_network = []

@@ -10,8 +10,10 @@ spent in the rollout, the reward (Eq. 7 and GAE), the PPO update and the reward-
 Then measures three ways of computing every skill's RND error on one batch (Eq. 7 needs all N):
 a Python loop over the N pairs (what rest.py does), torch.func.vmap over the stacked pairs, and
 one batched matrix product per layer over the stacked weights; all three must agree.
-With --baseline, the same run is timed alternately with this rest.py and the given one
-(`git show HEAD~1:rest.py > /tmp/old_rest.py`), --repeats times each, and the ratio printed.
+With --baseline, the same run is then timed alternately with the given rest.py and this one
+(`git show HEAD~1:rest.py > /tmp/old_rest.py`), --repeats times each, and the ratio printed; these
+runs come after the first, so none of them pays the process's one-time costs (torch.optim's first
+use imports torch._dynamo, about 0.8 s here).
 """
 
 import argparse
@@ -129,11 +131,10 @@ if __name__ == "__main__":
     print(f"  other    {wall - sum(totals.values()):7.2f} s  (initial RND phase, evaluation, checkpoints, logging)")
     if options.baseline:
         baseline = load_baseline(options.baseline)
-        walls = {"this rest.py": [wall], options.baseline: []}
-        for k in range(options.repeats):
-            walls[options.baseline].append(training_split(baseline, options.total_timesteps, options.seed, **flags)[0])
-            if k + 1 < options.repeats:
-                walls["this rest.py"].append(training_split(rest, options.total_timesteps, options.seed, **flags)[0])
+        walls = {"this rest.py": [], options.baseline: []}
+        for _ in range(options.repeats):  # alternating, after the first run above paid the one-time costs
+            for name, module in ((options.baseline, baseline), ("this rest.py", rest)):
+                walls[name].append(training_split(module, options.total_timesteps, options.seed, **flags)[0])
         for name, seconds in walls.items():
             print(f"  {name:<28} {', '.join(f'{options.total_timesteps / w:,.0f}' for w in seconds)} env-steps/s")
         ratio = sum(walls[options.baseline]) / sum(walls["this rest.py"])

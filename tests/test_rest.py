@@ -6,6 +6,7 @@ import os
 import subprocess
 import sys
 
+import gymnasium as gym
 import numpy as np
 import pytest
 import torch
@@ -454,24 +455,72 @@ def test_dads_fit_uses_the_own_skill_term_of_the_n_way_log_likelihood():
         assert torch.allclose(model.loss(obs, next_obs, z), expected, atol=1e-6)
 
 
-@pytest.mark.parametrize("env_id", ["DoorMaze-v0", "GridWorld2x2-v0"])
-def test_stacked_skills_act_as_each_env_s_own_network(env_id):
-    """The parallel schedule's batched acting: every env gets its own skill's log-prob and value."""
+@pytest.mark.parametrize("env_id", ["DoorMaze-v0", "GridWorld2x2-v0", "Hopper-v4"])
+@pytest.mark.parametrize("skill_nets,schedule", [("independent", "parallel"), ("shared", "parallel"),
+                                                 ("independent", "recurrent")])
+def test_acting_copy_acts_as_each_env_s_own_torch_network(env_id, skill_nets, schedule):
+    """The rollout's numpy ActingCopy draws the same actions as Skill.act from the same generator, and gives
+    every env its own skill's log-prob and value (the parallel schedule's batched acting), up to rounding."""
     torch.manual_seed(0)
-    args = rest.resolve_args(rest.Args(env_id=env_id, algo="diayn", skill_nets="independent"))
+    algo = "rest" if skill_nets == "independent" else "diayn"
+    args = rest.resolve_args(rest.Args(env_id=env_id, algo=algo, skill_nets=skill_nets, schedule=schedule))
     envs = rest.make_envs(args, 2)
     views = rest.Views(rest.env_family(env_id), envs.single_observation_space)
     dim = views.encode(envs.single_observation_space.sample()[None])[:, views.policy].shape[1]
     state = rest.new_state(args, dim, 2, envs.single_action_space, "cpu")
-    for skill in state["skills"]:  # ten different networks and normalisers
+    for skill in state["skills"]:  # different networks and normalisers
         for p in skill.parameters():
             p.data += 0.3 * torch.randn_like(p)
-        skill.obs_rms.update(torch.randn(50, dim) * 2 + 1)
-    obs, z = torch.rand(64, dim), torch.randint(args.num_skills, (64,))
-    action, logprob, value = rest.StackedSkills(state["skills"]).act(obs, z, torch.Generator().manual_seed(3))
-    for e in range(64):
-        skill = state["skills"][int(z[e])]
+        skill.obs_rms.update(torch.randn(50, policy_dim(args, dim)) * 2 + 1)
+    z = torch.full((64,), 2) if schedule == "recurrent" else torch.randint(args.num_skills, (64,))
+    obs = torch.rand(64, dim)
+    copy = rest.ActingCopy(args, state["skills"], 2 if schedule == "recurrent" else None)
+    action, logprob, value, env_action = copy.act(obs.numpy(), z.numpy(), torch.Generator().manual_seed(3))
+    if skill_nets == "shared" or schedule == "recurrent":  # one network: one draw of eps for all envs, as in torch
+        expected = rest.act(args, state, obs, z, torch.Generator().manual_seed(3))
+        for got, want in zip((action, logprob, value, env_action), expected):
+            want = want if isinstance(want, np.ndarray) else want.numpy()
+            assert got.shape == want.shape and got.dtype == want.dtype
+            assert np.allclose(got, want, atol=1e-5)
+    for e in range(64):  # and each env's numbers are its own skill's network's
+        skill = state["skills"][0 if skill_nets == "shared" else int(z[e])]
+        x = rest.policy_input(args, obs[e:e + 1], z[e:e + 1])
         with torch.no_grad():
-            dist = skill.distribution(obs[e:e + 1])
-            assert torch.allclose(skill.log_prob(dist, action[e:e + 1]), logprob[e:e + 1], atol=1e-5)
-            assert torch.allclose(skill.value(obs[e:e + 1]), value[e:e + 1], atol=1e-5)
+            assert np.allclose(skill.log_prob(skill.distribution(x), torch.as_tensor(action[e:e + 1])).numpy(),
+                               logprob[e:e + 1], atol=1e-5)
+            assert np.allclose(skill.value(x).numpy(), value[e:e + 1], atol=1e-5)
+    envs.close()
+
+
+def policy_dim(args, dim):
+    return dim + (args.num_skills if args.skill_nets == "shared" else 0)
+
+
+@pytest.mark.parametrize("env_id", ["Hopper-v4", "GridWorld2x2-v0"])
+def test_env_loop_steps_exactly_as_gymnasiums_sync_vector_env(env_id):
+    """rest.py's EnvLoop replaces SyncVectorEnv (same-step autoreset) for speed: same observations, rewards,
+    terminations, truncations and final observations, episode ends and resets included."""
+    from gymnasium.vector import AutoresetMode
+    args = rest.resolve_args(rest.Args(env_id=env_id))
+    kwargs = {"exclude_current_positions_from_observation": False} if env_id.startswith("Hopper") else {}
+    ours = rest.make_envs(args, 3)
+    theirs = gym.make_vec(env_id, num_envs=3, vectorization_mode="sync",
+                          vector_kwargs={"autoreset_mode": AutoresetMode.SAME_STEP}, **kwargs)
+    assert isinstance(ours, rest.EnvLoop) and ours.single_action_space == theirs.single_action_space
+    assert np.array_equal(ours.reset(seed=7)[0], theirs.reset(seed=7)[0])
+    theirs.action_space.seed(0)
+    ends = 0
+    for _ in range(300):
+        action = theirs.action_space.sample()
+        a, b = ours.step(action), theirs.step(action)
+        for x, y in zip(a[:4], b[:4]):
+            assert x.dtype == y.dtype and np.array_equal(x, y)
+        assert ("_final_obs" in a[4]) == ("_final_obs" in b[4])
+        if "_final_obs" in b[4]:
+            ends += 1
+            mask = b[4]["_final_obs"]
+            assert np.array_equal(a[4]["_final_obs"], mask)
+            assert np.array_equal(np.stack(a[4]["final_obs"][mask]), np.stack(b[4]["final_obs"][mask]))
+    assert ends > 0  # episodes did end (Hopper falls, the grid world's horizon is 2)
+    ours.close()
+    theirs.close()
