@@ -7,7 +7,8 @@ Prints, measured one after the other in this one process:
   raw        Hopper-v4 stepped with random actions, one env, nothing else (the physical limit of one env)
   cleanrl    ReST (N = 10) at CleanRL's PPO settings: 1 env, 2048 steps, 32 minibatches, 10 epochs
   defaults   ReST (N = 10) at rest.py's own MuJoCo defaults (rest.PRESETS["mujoco"])
-and each training rate as a ratio to the raw rate. A training rate counts every environment step
+and each training rate as a ratio to the raw rate. Then the cost of stepping 8 envs: gymnasium's
+SyncVectorEnv (same-step autoreset) against rest.py's EnvLoop, which replaced it, and 8 bare envs. A training rate counts every environment step
 of the run (the initial RND phase included) over the training wall time, the final evaluation
 excluded (it is the same for both settings and not training).
 """
@@ -40,6 +41,36 @@ def raw_rate(env_id, steps, seed):
     seconds = time.perf_counter() - start
     env.close()
     return steps / seconds
+
+
+def vector_rates(env_id, num_envs, steps, seed, repeats=5):
+    """env-steps/s of num_envs envs with random actions: SyncVectorEnv, rest.py's EnvLoop, and bare gym.make envs."""
+    from gymnasium.vector import AutoresetMode
+    kwargs = {"exclude_current_positions_from_observation": False}
+    space = gym.make(env_id, **kwargs).action_space
+    space.seed(seed)
+    actions = [np.stack([space.sample() for _ in range(num_envs)]) for _ in range(steps)]
+    sync = gym.make_vec(env_id, num_envs=num_envs, vectorization_mode="sync",
+                        vector_kwargs={"autoreset_mode": AutoresetMode.SAME_STEP}, **kwargs)
+    loop = rest.EnvLoop([gym.make(env_id, **kwargs) for _ in range(num_envs)])
+    bare = [gym.make(env_id, **kwargs) for _ in range(num_envs)]
+
+    def bare_step(action):
+        for env, a in zip(bare, action):
+            if any(env.step(a)[2:4]):
+                env.reset()
+    options = (("SyncVectorEnv", sync.reset, sync.step), ("EnvLoop", loop.reset, loop.step),
+               ("bare envs", lambda seed: [e.reset(seed=seed) for e in bare], bare_step))
+    for _, reset, _ in options:
+        reset(seed=seed)
+    rates = {name: 0.0 for name, _, _ in options}
+    for _ in range(repeats):  # interleaved, best of `repeats`: the least disturbed by other load
+        for name, _, step in options:
+            start = time.perf_counter()
+            for action in actions:
+                step(action)
+            rates[name] = max(rates[name], steps * num_envs / (time.perf_counter() - start))
+    return rates
 
 
 def training_rate(env_id, total_timesteps, seed, **overrides):
@@ -83,3 +114,6 @@ if __name__ == "__main__":
     print(f"  raw env, random actions     {raw:8,.0f} env-steps/s  (before {raw_before:,.0f}, after {raw_after:,.0f})")
     print(f"  ReST, CleanRL settings      {cleanrl:8,.0f} env-steps/s  {cleanrl / raw:.3f} of raw   {CLEANRL}")
     print(f"  ReST, rest.py defaults      {own:8,.0f} env-steps/s  {own / raw:.3f} of raw   {defaults}")
+    rates = vector_rates(options.env_id, 8, 500, options.seed)
+    print(f"  8 envs, random actions: " + ", ".join(f"{name} {rate:,.0f}" for name, rate in rates.items()) +
+          f" env-steps/s; SyncVectorEnv / EnvLoop time {rates['EnvLoop'] / rates['SyncVectorEnv']:.2f}x")
