@@ -209,17 +209,20 @@ def resolve_args(args):
         fail(f"--capture-video renders MuJoCo envs; {args.env_id} draws its skills in skills.png instead")
     if args.run_name is None:
         args.run_name = f"{args.env_id}__{args.algo}__{args.seed}"
-    for key in ("learning_rate", "model_learning_rate", "actor_init_std"):
+    for key in ("learning_rate", "model_learning_rate", "actor_init_std", "alpha"):
         if not getattr(args, key) > 0:
             fail(f"--{key.replace('_', '-')} must be > 0, got {getattr(args, key)}")
-    if not args.alpha > 0:
-        fail(f"--alpha must be > 0, got {args.alpha}")
+    if args.seed < 0:
+        fail(f"--seed must be >= 0 (numpy's seeds are), got {args.seed}")
     for key in ("total_timesteps", "epochs_per_skill", "num_envs", "num_steps", "num_minibatches",
                 "update_epochs", "model_steps", "eval_rollouts", "eval_repeats", "bins",
                 "eval_every_rounds", "hidden", "model_hidden", "rnd_output_dim", "threads"):
         if getattr(args, key) <= 0:
             fail(f"--{key.replace('_', '-')} must be positive, got {getattr(args, key)}")
     batch = args.num_envs * args.num_steps
+    if args.num_minibatches > batch:
+        fail(f"--num-minibatches {args.num_minibatches} is more than the {batch} samples of one rollout "
+             f"(--num-envs x --num-steps)")
     if args.total_timesteps < (args.num_skills + 1) * batch:
         fail(f"--total-timesteps {args.total_timesteps} is below one rollout per skill plus one "
              f"PPO iteration: {(args.num_skills + 1) * batch}")
@@ -371,9 +374,9 @@ class Skill(nn.Module):
         return Normal(logits, self.actor_logstd.expand_as(logits).exp(), validate_args=False)
 
     def act(self, obs, generator=None, greedy=False):
-        """Action (sampled, or the mode), its log-probability and the value, normalising once.
-        A Gaussian action is mean + std * eps and its log-probability is written out from eps:
-        the rollout calls this every step, and building a Normal costs more than these formulas."""
+        """Action (sampled, or the mode), its log-probability and the value, normalising once
+        (evaluation; training rollouts act through ActingCopy, the same computation in numpy).
+        A Gaussian action is mean + std * eps, its log-probability written out from eps."""
         x = self.obs_rms.normalize(obs)
         value = self.critic(x).squeeze(-1)
         if self.discrete:
@@ -415,9 +418,9 @@ class ActingCopy:
     numpy costs 3-4x less per step than torch's per-operation dispatch (benchmarks/act_speed.py).
     The layers of several networks are stacked, so N independent skills acting at once (the
     parallel schedule of DIAYN-i, DADS-i, ReST parallel) cost one batched matrix product per
-    layer; each env then keeps the output of its own skill's network. The same random numbers as
-    Skill.act (torch's generator draws eps), so it acts as the torch networks do up to rounding;
-    evaluation acts with the torch networks themselves."""
+    layer; each env then keeps the output of its own skill's network. eps is drawn by torch's
+    generator as in Skill.act (one draw for all envs), so one network acts as its torch version
+    does, up to rounding; evaluation acts with the torch networks themselves."""
 
     def __init__(self, args, skills, skill=None):
         """skill: the one skill every env acts with (the recurrent schedule), or None: each env's own."""
@@ -487,18 +490,14 @@ class RNDPair(nn.Module):
     def update_statistics(self, obs, states):
         self.obs_rms.update(states)
 
-    def loss(self, obs, states, z):
-        """Eq. 5 over `states`, every state the skill visited in its latest rollout."""
-        return self.rnd_error(states).mean()
-
     @torch.no_grad()
     def fit_inputs(self, obs, states, z):
         """What Eq. 5 needs that stays fixed while fitting: the normalised states and f(s)."""
         x = self.obs_rms.normalize(states, clip=5.0)
         return x, self.target_out(torch.sin(self.target_in(x)))
 
-    def fit_loss(self, x, target):
-        """loss() from fit_inputs(): the same numbers without recomputing the fixed target."""
+    def loss(self, x, target):
+        """Eq. 5, the mean of rnd_error() over the states of fit_inputs(), the fixed target computed once."""
         squared = (self.predictor(x) - target) ** 2
         return (squared.sum(-1) if self.error_kind == "sum" else squared.mean(-1)).mean()
 
@@ -520,12 +519,6 @@ class Discriminator(nn.Module):
 
     def loss(self, obs, next_obs, z):
         return F.nll_loss(self.log_q(obs, next_obs), z)
-
-    def fit_inputs(self, obs, next_obs, z):
-        return obs, next_obs, z
-
-    def fit_loss(self, obs, next_obs, z):
-        return self.loss(obs, next_obs, z)
 
 
 class SkillDynamics(nn.Module):
@@ -557,12 +550,6 @@ class SkillDynamics(nn.Module):
         x, delta = self.obs_rms.normalize(obs), self.delta_rms.normalize(next_obs - obs)
         mean = self.net(torch.cat([x, F.one_hot(z, self.num_skills).float()], -1))
         return -Normal(mean, 1.0).log_prob(delta).sum(-1).mean()
-
-    def fit_inputs(self, obs, next_obs, z):
-        return obs, next_obs, z
-
-    def fit_loss(self, obs, next_obs, z):
-        return self.loss(obs, next_obs, z)
 
 
 # ----------------------------------------------------------------------------- intrinsic rewards
@@ -621,9 +608,9 @@ def fit_model(model, optimizer, obs, next_obs, z, steps):
     """Fit a learned reward model on the latest on-policy samples: the RND predictor (Eq. 5),
     DIAYN's discriminator or DADS's skill dynamics, by `steps` full-batch Adam steps."""
     model.update_statistics(obs, next_obs)
-    inputs = model.fit_inputs(obs, next_obs, z)
+    inputs = model.fit_inputs(obs, next_obs, z) if hasattr(model, "fit_inputs") else (obs, next_obs, z)
     for _ in range(steps):
-        loss = model.fit_loss(*inputs)
+        loss = model.loss(*inputs)
         optimizer.zero_grad()
         loss.backward()
         optimizer.step()
@@ -707,7 +694,7 @@ def collect_rollout(envs, args, state, views, env_state, device):
     env_rewards = np.zeros((T, E), np.float32)
     terminated, truncated = np.zeros((T, E), bool), np.zeros((T, E), bool)
     obs, z = env_state["obs"], env_state["z"]
-    acting = ActingCopy(args, state["skills"], int(z[0]) if args.schedule == "recurrent" else None)
+    acting = ActingCopy(args, state["skills"], None if env_state["draw_skills"] else int(z[0]))
     z_numpy = z.cpu().numpy()
     for t in range(T):
         action, logprob, value, env_action = acting.act(obs[:, views.policy], z_numpy)
@@ -726,7 +713,7 @@ def collect_rollout(envs, args, state, views, env_state, device):
         for k in np.flatnonzero(done):
             env_state["finished"].append((env_state["episode_return"][k], env_state["episode_length"][k]))
         env_state["episode_return"][done], env_state["episode_length"][done] = 0.0, 0
-        if args.schedule == "parallel" and done.any():  # a new episode draws its skill z ~ p(z)
+        if env_state["draw_skills"] and done.any():  # a new episode draws its skill z ~ p(z)
             z = z.clone()
             z[torch.as_tensor(done, device=z.device)] = torch.randint(args.num_skills, (int(done.sum()),),
                                                                        device=z.device)
@@ -929,13 +916,14 @@ def record_visitation(args, state, positions, z):
 def start_block(envs, views, args, block, device, skill=None):
     """Each block starts fresh episodes seeded by (seed, block), so a run resumed from a
     checkpoint at a block boundary continues exactly as the uninterrupted run. The recurrent
-    schedule gives every env the block's skill; the parallel one draws z ~ p(z) per episode."""
-    obs, _ = envs.reset(seed=args.seed * 1_000_003 + block)
+    schedule (and Algorithm 1's initial RND phase) gives every env the block's skill for the whole
+    block; the parallel one draws z ~ p(z) per episode."""
+    obs, _ = envs.reset(seed=(args.seed * 1_000_003 + block) % 2**32)  # the initial RND phase's blocks are < 0
     E = args.num_envs
     z = (torch.full((E,), skill, device=device) if skill is not None
          else torch.randint(args.num_skills, (E,), device=device))
-    return dict(obs=views.encode(obs), z=z, running_return=torch.zeros(E, device=device), finished=[],
-                episode_return=np.zeros(E), episode_length=np.zeros(E, np.int64))
+    return dict(obs=views.encode(obs), z=z, draw_skills=skill is None, running_return=torch.zeros(E, device=device),
+                finished=[], episode_return=np.zeros(E), episode_length=np.zeros(E, np.int64))
 
 
 def initialise_rnds(envs, views, args, state, device):

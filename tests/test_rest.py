@@ -256,6 +256,8 @@ def run_cli(*argv, cwd=ROOT):
     (["--num-envs", "0"], ["--num-envs", "0"]),
     (["--learning-rate", "0"], ["--learning-rate", "0"]),
     (["--env-id", "Hopper-v4", "--total-timesteps", "100"], ["--total-timesteps", "100"]),
+    (["--seed", "-1"], ["--seed", "-1"]),
+    (["--num-minibatches", "5000"], ["--num-minibatches", "5000", "3200"]),
     (["--resume", "/no/such/run"], ["/no/such/run"]),
     (["--eval", "/no/such/run"], ["/no/such/run"]),
 ])
@@ -524,3 +526,26 @@ def test_env_loop_steps_exactly_as_gymnasiums_sync_vector_env(env_id):
     assert ends > 0  # episodes did end (Hopper falls, the grid world's horizon is 2)
     ours.close()
     theirs.close()
+
+
+def test_seed_zero_trains(tmp_path):
+    """--seed 0 is a valid seed: Algorithm 1's initial RND phase (blocks -1..-N) must not hand the env a negative seed."""
+    result = rest.main(small_args(tmp_path, seed=0))
+    assert 0.0 <= result["state_coverage"] <= 1.0
+
+
+def test_parallel_schedules_initial_rnd_phase_keeps_each_skill_for_its_whole_rollout(tmp_path, monkeypatch):
+    """Algorithm 1's first loop: skill i collects its own samples even with --schedule parallel, where episodes
+    ending mid-rollout (Hopper falls) would otherwise draw a new z ~ p(z)."""
+    original, skills_seen = rest.collect_rollout, []
+
+    def spy(envs, args, state, views, env_state, device):
+        batch = original(envs, args, state, views, env_state, device)
+        if not state["initialised"]:
+            skills_seen.append(batch["z"].unique().tolist())
+        return batch
+
+    monkeypatch.setattr(rest, "collect_rollout", spy)
+    rest.main(small_args(tmp_path, env_id="Hopper-v4", schedule="parallel", num_envs=2, num_steps=64,
+                         total_timesteps=2 * 64 * 5, eval_every_rounds=1000))
+    assert skills_seen == [[0], [1], [2]]
