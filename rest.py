@@ -144,7 +144,7 @@ class Args:
 # authors' code (alpha 10, 80 RND steps), and our measurements (everything marked "ours").
 PRESETS = {
     "maze": dict(
-        total_timesteps=2_000_000,  # ours: about two minutes here, 12 rounds of 10 skills
+        total_timesteps=2_000_000,  # ours: about a minute here, 12 rounds of 10 skills
         epochs_per_skill=5,  # ours: M; the paper's Figure 3 shows M = 2, the authors' code 20
         alpha=1.0,  # ours: errors are ~0.3 where a skill went and ~30 elsewhere: alpha 1 keeps both in range
         rnd_frequency=3.0,  # ours: the RND error contrast (README, implementation detail 4)
