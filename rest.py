@@ -244,8 +244,8 @@ class EnvLoop:
     """gym.make envs stepped one after the other, as gymnasium's SyncVectorEnv with
     autoreset_mode SAME_STEP steps them (reset(seed=s) seeds env k with s + k; an ended episode
     is reset at once, infos['final_obs'] / infos['_final_obs'] hold its last observation), the
-    same numbers, without SyncVectorEnv's generic batching of spaces and infos: it costs 40%
-    more time than a bare Hopper step (benchmarks/mujoco_sps.py). Other infos are dropped."""
+    same numbers, without SyncVectorEnv's generic batching of spaces and infos: about 8% of
+    training time at the MuJoCo defaults (benchmarks/mujoco_sps.py). Other infos are dropped."""
 
     def __init__(self, envs):
         self.envs, self.num_envs = envs, len(envs)
@@ -402,9 +402,6 @@ class Skill(nn.Module):
         logprob = (-0.5 * ((action - mean) / logstd.exp()) ** 2 - logstd - LOG_SQRT_2PI).sum(-1)
         return logprob, (0.5 + LOG_SQRT_2PI + logstd).sum(-1).expand(len(x))
 
-    def log_prob(self, dist, action):
-        return dist.log_prob(action) if self.discrete else dist.log_prob(action).sum(-1)
-
     def env_action(self, action):
         """Actions as the environment takes them (continuous ones clipped to its box)."""
         if self.discrete:
@@ -415,7 +412,7 @@ class Skill(nn.Module):
 class ActingCopy:
     """The networks that act in one rollout, frozen as numpy arrays (their weights are fixed for
     the whole rollout). Acting needs no gradients, and on a rollout's small batches (1 to 64 envs)
-    numpy costs 3-4x less per step than torch's per-operation dispatch (benchmarks/act_speed.py).
+    numpy costs 2-4x less per step than torch's per-operation dispatch (benchmarks/act_speed.py).
     The layers of several networks are stacked, so N independent skills acting at once (the
     parallel schedule of DIAYN-i, DADS-i, ReST parallel) cost one batched matrix product per
     layer; each env then keeps the output of its own skill's network. eps is drawn by torch's
@@ -424,7 +421,7 @@ class ActingCopy:
 
     def __init__(self, args, skills, skill=None):
         """skill: the one skill every env acts with (the recurrent schedule), or None: each env's own."""
-        self.discrete, self.num_skills = skills[0].discrete, args.num_skills
+        self.discrete, self.one_hot = skills[0].discrete, np.eye(args.num_skills, dtype=np.float32)
         self.shared = args.skill_nets == "shared"
         self.single = not self.shared and skill is not None  # one network acts for every env
         nets = [skills[skill]] if self.single else skills
@@ -449,7 +446,7 @@ class ActingCopy:
     def act(self, obs, z, generator=None):
         """As Skill.act, env e with skill z[e]'s network: numpy (action, log-prob, value, env action)."""
         if self.shared:  # a shared network also sees the one-hot skill (policy_input)
-            obs = np.concatenate([obs, np.eye(self.num_skills, dtype=np.float32)[z]], 1)
+            obs = np.concatenate([obs, self.one_hot[z]], 1)
         x = np.clip((obs[None] - self.mean) / self.std, -10.0, 10.0)  # [nets, E, obs], RunningMeanStd.normalize
         pick = (0, slice(None)) if self.single or self.shared else (z, np.arange(len(z)))
         out, value = self.forward("actor", x)[pick], self.forward("critic", x)[pick][:, 0]
@@ -463,7 +460,18 @@ class ActingCopy:
         return a, (-0.5 * eps**2 - logstd - LOG_SQRT_2PI).sum(-1), value, np.minimum(np.maximum(a, self.low), self.high)
 
 
-class RNDPair(nn.Module):
+class RewardModel(nn.Module):
+    """What fit_model needs of a learned reward model: its input statistics updated on the latest
+    samples, then `loss(*fit_inputs(obs, next_obs, z))` minimised."""
+
+    def update_statistics(self, obs, next_obs):
+        self.obs_rms.update(next_obs)
+
+    def fit_inputs(self, obs, next_obs, z):
+        return obs, next_obs, z
+
+
+class RNDPair(RewardModel):
     """A pair of RND networks (Section 3.2): a fixed random target f and a trained predictor f^.
     The target is a random-feature network s -> sin(W s + b) -> linear, W scaled by `frequency`:
     a smooth random target (low frequency) is distilled everywhere after a few updates on any
@@ -487,9 +495,6 @@ class RNDPair(nn.Module):
         squared = (self.predictor(x) - self.target_out(torch.sin(self.target_in(x)))) ** 2
         return squared.sum(-1) if self.error_kind == "sum" else squared.mean(-1)
 
-    def update_statistics(self, obs, states):
-        self.obs_rms.update(states)
-
     @torch.no_grad()
     def fit_inputs(self, obs, states, z):
         """What Eq. 5 needs that stays fixed while fitting: the normalised states and f(s)."""
@@ -502,7 +507,7 @@ class RNDPair(nn.Module):
         return (squared.sum(-1) if self.error_kind == "sum" else squared.mean(-1)).mean()
 
 
-class Discriminator(nn.Module):
+class Discriminator(RewardModel):
     """DIAYN's learned discriminator q_phi(z|s) over the next state."""
 
     def __init__(self, obs_dim, num_skills, hidden):
@@ -514,14 +519,11 @@ class Discriminator(nn.Module):
         """[B, N]: log q(z_j | s') for every skill j."""
         return F.log_softmax(self.net(self.obs_rms.normalize(next_obs)), -1)
 
-    def update_statistics(self, obs, next_obs):
-        self.obs_rms.update(next_obs)
-
     def loss(self, obs, next_obs, z):
         return F.nll_loss(self.log_q(obs, next_obs), z)
 
 
-class SkillDynamics(nn.Module):
+class SkillDynamics(RewardModel):
     """DADS's learned skill dynamics q_phi(s' - s | s, z): a unit-variance Gaussian over the
     normalised state change, its mean a function of (s, one-hot z)."""
 
@@ -608,7 +610,7 @@ def fit_model(model, optimizer, obs, next_obs, z, steps):
     """Fit a learned reward model on the latest on-policy samples: the RND predictor (Eq. 5),
     DIAYN's discriminator or DADS's skill dynamics, by `steps` full-batch Adam steps."""
     model.update_statistics(obs, next_obs)
-    inputs = model.fit_inputs(obs, next_obs, z) if hasattr(model, "fit_inputs") else (obs, next_obs, z)
+    inputs = model.fit_inputs(obs, next_obs, z)
     for _ in range(steps):
         loss = model.loss(*inputs)
         optimizer.zero_grad()
@@ -721,8 +723,8 @@ def collect_rollout(envs, args, state, views, env_state, device):
         obs = next_obs
     env_state["obs"], env_state["z"] = obs, z
 
-    def tensor(arrays):
-        return torch.as_tensor(np.stack(arrays), device=device)
+    def tensor(arrays):  # a list of per-step arrays, or one (T, E) array
+        return torch.as_tensor(np.asarray(arrays), device=device)
     return dict(obs=tensor(obs_buf), next_obs=tensor(next_buf), z=torch.stack(z_buf), actions=tensor(actions),
                 logprobs=tensor(logprobs), values=tensor(values), env_rewards=tensor(env_rewards),
                 terminated=tensor(terminated), truncated=tensor(truncated))

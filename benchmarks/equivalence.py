@@ -12,7 +12,6 @@ equally likely trajectory.
 """
 
 import argparse
-import importlib.util
 import os
 import sys
 import tempfile
@@ -21,13 +20,7 @@ import torch
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, ROOT)
-
-
-def load(name, path):
-    spec = importlib.util.spec_from_file_location(name, path)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+from train_sps import load_baseline  # noqa: E402  (benchmarks/ is this script's own folder on sys.path)
 
 
 if __name__ == "__main__":
@@ -43,7 +36,7 @@ if __name__ == "__main__":
     states = {}
     with tempfile.TemporaryDirectory() as folder:
         for name, path in (("baseline", options.baseline), ("this", os.path.join(ROOT, "rest.py"))):
-            module = load(f"rest_{name}", path)
+            module = load_baseline(path)
             args = module.resolve_args(module.Args(env_id=options.env_id, algo=options.algo, seed=options.seed,
                                                    run_name=os.path.join(folder, name), eval_every_rounds=10**6,
                                                    **flags))

@@ -423,7 +423,7 @@ def test_ppo_ratio_starts_at_one_on_the_rollout_it_was_collected_with(tmp_path, 
 
     def check(skill, optimizer, obs, actions, logprobs, *a, **k):
         with torch.no_grad():
-            ratios.append((skill.log_prob(skill.distribution(obs), actions) - logprobs).abs().max().item())
+            ratios.append((distribution_log_prob(skill, obs, actions) - logprobs).abs().max().item())
         return original(skill, optimizer, obs, actions, logprobs, *a, **k)
 
     monkeypatch.setattr(rest, "ppo_update", check)
@@ -488,10 +488,17 @@ def test_acting_copy_acts_as_each_env_s_own_torch_network(env_id, skill_nets, sc
         skill = state["skills"][0 if skill_nets == "shared" else int(z[e])]
         x = rest.policy_input(args, obs[e:e + 1], z[e:e + 1])
         with torch.no_grad():
-            assert np.allclose(skill.log_prob(skill.distribution(x), torch.as_tensor(action[e:e + 1])).numpy(),
+            assert np.allclose(distribution_log_prob(skill, x, torch.as_tensor(action[e:e + 1])).numpy(),
                                logprob[e:e + 1], atol=1e-5)
             assert np.allclose(skill.value(x).numpy(), value[e:e + 1], atol=1e-5)
     envs.close()
+
+
+def distribution_log_prob(skill, obs, actions):
+    """log pi(a|s) from torch.distributions (Categorical, or Normal summed over action dims): the reference that
+    rest.py's closed-form log-probabilities are checked against."""
+    log_prob = skill.distribution(obs).log_prob(actions)
+    return log_prob if skill.discrete else log_prob.sum(-1)
 
 
 def policy_dim(args, dim):
