@@ -3,24 +3,25 @@ via Recurrent Skill Training" (NeurIPS 2022), with the parallel baselines DIAYN 
 
     python rest.py --env-id DoorMaze-v0                      # ReST on the paper's 2D navigation
     python rest.py --env-id DoorMaze-v0 --algo diayn         # DIAYN (--skill-nets independent: DIAYN-i)
-    python rest.py --env-id Hopper-v4                        # MuJoCo locomotion
+    python rest.py --env-id Hopper-v4                        # MuJoCo locomotion (also Ant-v5, Walker2d-v4, ...)
+    python rest.py --env-id Hopper-v4 --algo ppo --init-from runs/<run> --init-skill 3  # PPO from a skill
     python rest.py --env-id GridWorld2x2-v0 --num-skills 2   # the 2x2 world of Section 3
     python rest.py --eval runs/<run>                         # reload a checkpoint, evaluate again
     python rest.py --resume runs/<run>                       # continue a killed run
 
 Sections: arguments, environments, networks (skill policy, RND pair, baseline models), intrinsic rewards
 (Eq. 7 for ReST, Eq. 3 for DIAYN, Eq. 4 for DADS), PPO with GAE, the training schedules (Algorithm 1),
-evaluation, checkpoints and run folders, main.
+evaluation, checkpoints, main. Run folders and the checks of the command line's values live in runs.py.
 """
 
 import copy
 import dataclasses
-import fcntl
+import functools
+import inspect
 import json
 import math
 import os
 import random
-import shutil
 import sys
 import time
 from collections import namedtuple
@@ -41,6 +42,8 @@ from torch.distributions import Categorical, Normal
 
 import gridworld  # noqa: F401  (registers GridWorld2x2-v0 and GridWorld-v0)
 import mazes  # registers DoorMaze-v0, CenterMaze-v0, 4RoomMaze-v0, 9RoomMaze-v0
+from runs import (check_finite, check_values, fail, load_checkpoint, open_run_folder, run_folder, saved_run,
+                  typed_flags, write_atomically)
 
 
 # ----------------------------------------------------------------------------- arguments
@@ -67,7 +70,6 @@ PRESETS = {
         # rollouts visit all 4 states, every RND error is ~0 and nothing is learnt
         actor_init_std=3.0),
 }
-MUJOCO_IDS = [f"{name}-v{v}" for name in ("Hopper", "HalfCheetah", "Walker2d") for v in (4, 5)]
 MAZE_IDS, GRID_IDS = [f"{name}-v0" for name in mazes.MAZES], ["GridWorld2x2-v0"]
 
 
@@ -100,6 +102,8 @@ class Args:
     resume: Annotated[Optional[str], unset("none", "FOLDER")] = None  # continue the run saved in this folder
     eval: Annotated[Optional[str], unset("none", "FOLDER")] = None  # only evaluate this folder's run: eval.json again
     capture_video: bool = False  # MuJoCo: at each evaluation, one episode of each skill as videos/skill_<i>.mp4
+    init_from: Annotated[Optional[str], unset("none", "FOLDER")] = None  # --algo ppo: start from a skill of this run
+    init_skill: int = 0  # the skill of --init-from that PPO starts from (its policy, value and normaliser)
 
     num_skills: int = 10  # N, the number of skills
     epochs_per_skill: Optional[int] = None  # M, PPO iterations of a skill before the next (parallel: a block)
@@ -144,41 +148,25 @@ for name, value in PRESETS["maze"].items():  # --help: what an unset (None) per-
         ", ".join(f"{family} {preset[name]}" for family, preset in PRESETS.items()), type(value).__name__.upper())]
 
 
-# The valid range of every number, checked before anything runs: (low, high, whether low itself is
-# allowed). The sizes' upper bounds are generous: they refuse a typo (a few zeros too many) before
-# it becomes an out-of-memory error or a hang; NaN and infinity are outside every range.
-RANGES = dict(
-    alpha=(0, 1e6, False), rnd_frequency=(0, 1e4, False), learning_rate=(0, 1, False),
-    model_learning_rate=(0, 1, False), actor_init_std=(0, 1e3, False), gamma=(0, 1, True),
-    gae_lambda=(0, 1, True), clip_coef=(0, 10, False), ent_coef=(0, 1e3, True), vf_coef=(0, 1e3, True),
-    max_grad_norm=(0, 1e6, False),
-    seed=(0, 2**32 - 1, True), num_skills=(2, 1000, True), epochs_per_skill=(1, 10**6, True),
-    total_timesteps=(1, 10**12, True), num_envs=(1, 4096, True), num_steps=(1, 10**6, True),
-    num_minibatches=(1, 10**6, True), update_epochs=(1, 10**4, True), model_steps=(1, 10**5, True),
-    hidden=(1, 4096, True), model_hidden=(1, 4096, True), rnd_output_dim=(1, 4096, True),
-    eval_every_rounds=(1, 10**9, True), eval_rollouts=(1, 1000, True), eval_repeats=(1, 100, True),
-    bins=(1, 200, True), threads=(1, os.cpu_count() or 1, True))
-MAX_ROLLOUT = 2**22  # samples in one rollout (num_envs x num_steps)
-MAX_WEIGHTS = 2**28  # weights of the N skills' networks, and of their N RND predictors
+POSITIONS = "exclude_current_positions_from_observation"  # the locomotion envs' switch for the robot's position
 
 
-def fail(message):
-    """One clear line and exit status 2, as for any bad command-line value."""
-    print(f"rest.py: error: {message}", file=sys.stderr)
-    sys.exit(2)
-
-
+@functools.cache
 def env_family(env_id):
-    if env_id.endswith(".json"):
-        return "maze"  # your own maze, from a file (mazes.load_maze)
-    for family, ids in (("maze", MAZE_IDS), ("mujoco", MUJOCO_IDS), ("gridworld", GRID_IDS)):
-        if env_id in ids:
-            return family
-    fail(f"unknown --env-id {env_id!r}; known: {', '.join(MAZE_IDS + MUJOCO_IDS + GRID_IDS)}, or a maze's .json file")
-
-
-def flag(name):
-    return "--" + name.replace("_", "-")
+    """maze, gridworld, or mujoco: any gymnasium env whose constructor takes POSITIONS (Hopper, HalfCheetah,
+    Walker2d, Ant, Swimmer, Humanoid, ...), so that the reward models can see positions the policy does not."""
+    if env_id.endswith(".json") or env_id in MAZE_IDS:
+        return "maze"  # a built-in maze, or your own from a file (mazes.load_maze)
+    if env_id in GRID_IDS:
+        return "gridworld"
+    try:
+        creator = gym.envs.registration.load_env_creator(gym.spec(env_id).entry_point)
+        if POSITIONS in inspect.signature(creator).parameters:
+            return "mujoco"
+    except Exception:  # not registered, or an entry point that cannot be imported here
+        pass
+    fail(f"--env-id {env_id!r} is none of {', '.join(MAZE_IDS + GRID_IDS)}, a maze's .json file, or a MuJoCo "
+         f"locomotion env (Hopper-v4, Ant-v5, ...: a registered env whose constructor takes {POSITIONS})")
 
 
 def resolve_args(args):
@@ -197,24 +185,11 @@ def resolve_args(args):
         fail(f"--algo {args.algo} trains its skills in parallel; --schedule {args.schedule} is only for rest")
     if args.algo in ("rest", "ppo") and args.skill_nets == "shared":
         fail(f"--algo {args.algo} gives every skill its own network; --skill-nets shared is for diayn and dads")
+    if args.init_from and args.algo != "ppo":
+        fail(f"--init-from starts --algo ppo from a saved skill; --algo {args.algo} starts from random networks")
     if args.capture_video and env_family(args.env_id) != "mujoco":
         fail(f"--capture-video renders MuJoCo envs; {args.env_id} draws its skills in skills.png instead")
-    for key, (low, high, low_allowed) in RANGES.items():
-        value = getattr(args, key)
-        if not ((low <= value if low_allowed else low < value) and value <= high or key == "num_skills"
-                and args.algo == "ppo"):
-            fail(f"{flag(key)} must be in {'[' if low_allowed else '('}{low}, {high}], got {value}")
-    batch = args.num_envs * args.num_steps
-    if not args.num_minibatches <= batch <= MAX_ROLLOUT:
-        fail(f"--num-envs x --num-steps is {batch} samples per rollout; it must be at most {MAX_ROLLOUT} and "
-             f"at least --num-minibatches {args.num_minibatches}")
-    for key in ("hidden", "model_hidden"):
-        if args.num_skills * getattr(args, key) ** 2 > MAX_WEIGHTS:
-            fail(f"--num-skills {args.num_skills} x {flag(key)} {getattr(args, key)} squared is more than "
-                 f"{MAX_WEIGHTS} network weights")
-    if args.total_timesteps < (args.num_skills + 1) * batch:
-        fail(f"--total-timesteps {args.total_timesteps} is below one rollout per skill plus one "
-             f"PPO iteration: {(args.num_skills + 1) * batch}")
+    check_values(args)  # every number in its range (runs.RANGES)
     return args
 
 
@@ -245,7 +220,7 @@ def make_envs(args, num_envs):
     if family == "maze":
         envs = mazes.PointMazeVectorEnv(num_envs, maze=maze_of(args))  # natively batched
     else:
-        kwargs = {"exclude_current_positions_from_observation": False} if family == "mujoco" else {}
+        kwargs = {POSITIONS: False} if family == "mujoco" else {}
         envs = gym.make_vec(args.env_id, num_envs=num_envs, vectorization_mode="sync",
                             vector_kwargs={"autoreset_mode": gym.vector.AutoresetMode.SAME_STEP}, **kwargs)
     return gym.wrappers.vector.RecordEpisodeStatistics(envs)
@@ -253,13 +228,17 @@ def make_envs(args, num_envs):
 
 class Views:
     """Which part of an observation the policy sees and which the reward models see. Mazes: policy (x, y, vx, vy),
-    reward models (x, y), where coverage is measured. MuJoCo: the reward models see the x position, the policy
-    does not (the authors' code). Grid world: both see the one-hot state."""
+    reward models (x, y), where coverage is measured. MuJoCo: the reward models see everything, the policy all but
+    the `positions` leading entries (x, or x and y: the authors' code). Grid world: both see the one-hot state."""
 
-    def __init__(self, family, space):
+    def __init__(self, env_id, space):
+        family = env_family(env_id)
         self.discrete = isinstance(space, gym.spaces.Discrete)
+        # how many leading entries of the full observation are the robot's position (x; Ant: x and y)
+        self.positions = int(np.subtract(*[gym.make(env_id, **{POSITIONS: exclude}).observation_space.shape[0]
+                                           for exclude in (False, True)])) if family == "mujoco" else 0
         self.size = int(space.n) if self.discrete else space.shape[0]
-        self.policy = {"maze": slice(0, 4), "mujoco": slice(1, self.size)}.get(family, slice(0, self.size))
+        self.policy = {"maze": slice(0, 4), "mujoco": slice(self.positions, self.size)}.get(family, slice(0, self.size))
         self.model = {"maze": slice(0, 2)}.get(family, slice(0, self.size))
         self.policy_dim, self.model_dim = len(range(self.size)[self.policy]), len(range(self.size)[self.model])
 
@@ -339,9 +318,6 @@ class Skill(nn.Module):
         return (out,) if self.discrete else (out, self.actor_logstd.expand_as(out))
 
 
-LOG_SQRT_2PI = 0.5 * math.log(2 * math.pi)
-
-
 def log_prob_entropy(params, action, discrete):
     """log pi(a|s) and the entropy of pi(.|s) from Skill.policy_output: a Categorical over the grid world's moves, or
     the diagonal Gaussian (CleanRL's), written out here once (torch.distributions costs more than these networks)."""
@@ -349,8 +325,9 @@ def log_prob_entropy(params, action, discrete):
         dist = Categorical(logits=params[0], validate_args=False)
         return dist.log_prob(action), dist.entropy()
     mean, logstd = params
-    log_prob = (-0.5 * ((action - mean) / logstd.exp()) ** 2 - logstd - LOG_SQRT_2PI).sum(-1)
-    return log_prob, (0.5 + LOG_SQRT_2PI + logstd).sum(-1)
+    log_sqrt_2pi = 0.5 * math.log(2 * math.pi)
+    log_prob = (-0.5 * ((action - mean) / logstd.exp()) ** 2 - logstd - log_sqrt_2pi).sum(-1)
+    return log_prob, (0.5 + log_sqrt_2pi + logstd).sum(-1)
 
 
 class RNDPair(nn.Module):
@@ -825,19 +802,8 @@ def train(args, training, envs, views, run_dir, writer):
     return result
 
 
-def check_finite(stats, trained, where, run_dir):
-    """Stop at a non-finite loss, or parameter of a network that just trained, before it acts again or reaches a
-    checkpoint: the last good checkpoint is kept."""
-    diverged = [key for key, value in stats.items() if not math.isfinite(value) and key != "episodic_return"]
-    if not all(torch.isfinite(p).all() for module in trained for p in module.parameters()):
-        diverged.append("a parameter")
-    if diverged:
-        fail(f"training diverged in {where}: {', '.join(diverged)} is not finite; "
-             f"{os.path.join(run_dir, 'checkpoint.pt')!r} keeps the last good state (try smaller learning rates)")
-
-
 def end_of_block(args, training, views, round, i, stats, started, run_dir, writer):
-    """After skill i's M iterations: print progress, checkpoint, and evaluate at the end of a round."""
+    """After skill i's M iterations: print progress, evaluate at the end of a round, checkpoint."""
     training.elapsed = time.time() - started
     sps = int(training.global_step / max(training.elapsed, 1e-9))
     what = f"skill {i}" if args.schedule == "recurrent" else f"block {i}"
@@ -846,10 +812,11 @@ def end_of_block(args, training, views, round, i, stats, started, run_dir, write
           + f" left {(args.total_timesteps - training.global_step) / max(sps, 1):.0f}s", flush=True)
     writer.add_scalar("charts/SPS", sps, training.global_step)
     training.round, training.skill = (round + 1, 0) if i == args.num_skills - 1 else (round, i + 1)
-    save_checkpoint(args, training, run_dir)
+    result = None  # evaluated before the checkpoint: a run killed while evaluating does it again on resume
     if training.skill == 0 and training.round % args.eval_every_rounds == 0:
-        return evaluate(args, training, views, run_dir, writer)
-    return None
+        result = evaluate(args, training, views, run_dir, writer)
+    save_checkpoint(args, training, run_dir)
+    return result
 
 
 # ----------------------------------------------------------------------------- evaluation
@@ -910,15 +877,24 @@ def evaluate(args, training, views, run_dir, writer=None, overrides=None):
                          lambda f: ax.figure.savefig(f, format="png", dpi=150, bbox_inches="tight"))
     else:
         trajectories, returns = rollout_skills(args, training, views, 3, generator)
-        x = [[r[:, 0] for r in t] for t in trajectories]  # the model view keeps x at index 0
-        result.update(max_abs_x=[float(max(np.abs(r).max() for r in xs)) for xs in x],
-                      final_x=[float(np.mean([r[-1] for r in xs])) for xs in x],
-                      episodic_return=[float(np.mean(r)) for r in returns])
-        ax = Figure(figsize=(6, 4)).subplots()  # Figure 6: x against time, one colour per skill, 3 rollouts each
-        for i, rollouts in enumerate(x):
+        x = [[r[:, 0] for r in t] for t in trajectories]  # the model view keeps the position first: x (then y)
+        final_x = [float(np.mean([r[-1] for r in xs])) for xs in x]
+        result.update(max_abs_x=[float(max(np.abs(r).max() for r in xs)) for xs in x], final_x=final_x,
+                      episodic_return=[float(np.mean(r)) for r in returns],
+                      # far-reaching, counted as in LSD and METRA: distinct 1 m cells visited by all rollouts
+                      x_coverage=len({int(c) for xs in x for r in xs for c in np.floor(r)}),
+                      forward=sum(f > 0.5 for f in final_x), backward=sum(f < -0.5 for f in final_x),
+                      in_place=sum(abs(f) <= 0.5 for f in final_x))
+        planar = views.positions == 1  # Figure 6: x against time; a robot with x and y (Ant): y against x
+        if not planar:
+            result["xy_coverage"] = len({tuple(c) for t in trajectories for r in t
+                                         for c in np.floor(r[:, :2]).astype(int).tolist()})
+        ax = Figure(figsize=(6, 4)).subplots()
+        for i, rollouts in enumerate(trajectories):  # one colour per skill
             for r in rollouts:
-                ax.plot(r, color=f"C{i % 10}", lw=1)
-        ax.set(xlabel="time step", ylabel="x position", title=f"{name} on {args.env_id}")
+                ax.plot(*(r[:, :1] if planar else r[:, :2].T), color=f"C{i % 10}", lw=1)
+        ax.set(xlabel="time step" if planar else "x position", ylabel="x position" if planar else "y position")
+        ax.set_title(f"{name} on {args.env_id}: x coverage {result['x_coverage']} cells")
         write_atomically(os.path.join(run_dir, "x_position.png"),
                          lambda f: ax.figure.savefig(f, format="png", dpi=100, bbox_inches="tight"))
         if args.capture_video:
@@ -927,9 +903,15 @@ def evaluate(args, training, views, run_dir, writer=None, overrides=None):
         result["evaluation_overrides"] = overrides
     text = json.dumps(result, indent=2, allow_nan=False).encode()  # NaN would not even be valid JSON
     write_atomically(os.path.join(run_dir, "eval.json"), lambda f: f.write(text))
-    for key in ("state_coverage", "mutual_information") if writer is not None else ():
-        if key in result:
-            writer.add_scalar(f"eval/{key}", result[key], training.global_step)
+    if writer is not None:  # training's evaluations, one JSON line each in eval_history.jsonl: metrics against steps
+        path = os.path.join(run_dir, "eval_history.jsonl")
+        lines = [line for line in (open(path).read().splitlines() if os.path.exists(path) else [])
+                 if json.loads(line)["env_steps"] < result["env_steps"]]  # a resumed run evaluates its steps again
+        lines.append(json.dumps(result, allow_nan=False))
+        write_atomically(path, lambda f: f.write("".join(line + "\n" for line in lines).encode()))
+        for key in ("state_coverage", "mutual_information", "x_coverage", "xy_coverage"):
+            if key in result:
+                writer.add_scalar(f"eval/{key}", result[key], training.global_step)
     print("eval", json.dumps({k: v for k, v in result.items() if not isinstance(v, list)}), flush=True)
     return result
 
@@ -939,7 +921,7 @@ def record_videos(args, training, views, folder):
     """One episode of every skill, rendered off-screen, as videos/skill_<i>.mp4, with its own seeded generator."""
     import imageio
     generator = torch.Generator().manual_seed(seed_of(args, "video actions"))
-    env = gym.make(args.env_id, render_mode="rgb_array", exclude_current_positions_from_observation=False)
+    env = gym.make(args.env_id, render_mode="rgb_array", **{POSITIONS: False})
     os.makedirs(folder, exist_ok=True)
     for i in range(args.num_skills):
         obs, _ = env.reset(seed=seed_of(args, "video", i))
@@ -960,14 +942,7 @@ def record_videos(args, training, views, folder):
     env.close()
 
 
-# ----------------------------------------------------------------------------- checkpoints and run folders
-def write_atomically(path, write):
-    """write(file) into a temporary file, then rename it: a kill mid-write never leaves a partial file."""
-    with open(path + ".tmp", "wb") as f:
-        write(f)
-    os.replace(path + ".tmp", path)
-
-
+# ----------------------------------------------------------------------------- checkpoints (run folders: runs.py)
 def save_checkpoint(args, training, run_dir):
     """All networks, normalisers, optimisers and random states, written atomically."""
     payload = dict(
@@ -978,30 +953,11 @@ def save_checkpoint(args, training, run_dir):
     write_atomically(os.path.join(run_dir, "checkpoint.pt"), lambda f: torch.save(payload, f))
 
 
-def load_checkpoint(run_dir):
-    """(the run's Args, the checkpoint's contents); one line naming the problem if it cannot be read."""
-    path = os.path.join(run_dir, "checkpoint.pt")
-    if not os.path.isfile(path):
-        fail(f"no checkpoint at {path!r}" + (" (the run ended before its first checkpoint: start it again "
-                                             "with --overwrite)" if os.path.isdir(run_dir) else ""))
-    try:
-        payload = torch.load(path, map_location="cpu", weights_only=False)
-        args = Args(**payload["args"])
-        missing = [key for key in ("modules", "optimizers", "progress", "rng") if key not in payload]
-        missing += [f"{part}.{key}" for part, keys in (("progress", PROGRESS), ("rng", ("torch", "numpy", "python")))
-                    for key in keys if key not in payload.get(part, {})]
-    except Exception as error:  # a file that is not ours, or from an incompatible version
-        fail(f"{path!r} is not a rest.py checkpoint this version can read ({type(error).__name__})")
-    if missing:
-        fail(f"{path!r} is incomplete: it has no {', '.join(missing)}")
-    return args, payload
-
-
 def setup(args, num_envs, device, payload=None, run_dir=None):
     """A run's envs, observation views and Training; from a checkpoint's payload, its networks, normalisers,
     optimisers (none in an evaluation-only checkpoint), progress and random states."""
     envs = make_envs(args, num_envs)
-    views = Views(env_family(args.env_id), envs.single_observation_space)
+    views = Views(args.env_id, envs.single_observation_space)
     training = new_training_state(args, views, envs.single_action_space, device)
     if payload is None:
         return envs, views, training
@@ -1024,86 +980,45 @@ def setup(args, num_envs, device, payload=None, run_dir=None):
 
 def load_run(run_dir, device="cpu"):
     """A saved run, ready to act (act, rollout_skills): its Args, Training and Views."""
-    args, payload = load_checkpoint(run_dir)
+    args, payload = load_checkpoint(run_dir, Args, PROGRESS)
     args = resolve_args(args)
     envs, views, training = setup(args, 1, torch.device(device), payload, run_dir)
     envs.close()
     return args, training, views
 
 
-def open_run_folder(run_dir, new_run, overwrite):
-    """Create (or open) the run folder and lock it for this process: the lock goes with the process,
-    however it ends. A new run refuses a folder that holds a run unless told to overwrite it."""
-    try:
-        os.makedirs(run_dir, exist_ok=True)
-        if not os.access(run_dir, os.W_OK):
-            raise PermissionError(13, "it is read-only")
-        lock = os.open(run_dir, os.O_RDONLY)
-    except OSError as error:
-        fail(f"cannot write the run folder {run_dir!r} ({error.strerror or type(error).__name__})")
-    try:
-        fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
-    except BlockingIOError:
-        os.close(lock)
-        fail(f"{run_dir!r} is in use by another rest.py process; wait for it, or pick another --run-name")
-    if new_run and any(os.path.exists(os.path.join(run_dir, name)) for name in ("checkpoint.pt", "eval.json")):
-        if not overwrite:
-            os.close(lock)
-            fail(f"{run_dir!r} already holds a run: --resume {run_dir} to continue it, or give a new --run-name, "
-                 "or --overwrite to replace it")
-        for name in os.listdir(run_dir):
-            path = os.path.join(run_dir, name)
-            shutil.rmtree(path) if os.path.isdir(path) else os.remove(path)
-    return lock
-
-
-# Flags that change nothing of a saved run, only what this command does with it; with --eval, the
-# evaluation's own settings may change too (eval.json then records them).
-COMMAND_FLAGS = ("eval", "resume", "cuda", "threads", "capture_video")
-EVALUATION_FLAGS = ("eval_rollouts", "eval_repeats", "bins")
-
-
-def typed_flags(argv):
-    """The Args fields a command line names (--flag-name VALUE, --flag-name=VALUE, --no-flag-name)."""
-    names = {word[2:].split("=")[0].replace("-", "_") for word in argv if word.startswith("--")}
-    return {name if name in Args.__annotations__ else name.removeprefix("no_") for name in names}
-
-
-def saved_run_args(args, saved, given=None):
-    """The saved run's Args for --resume / --eval, with this command's own flags. Any other flag given here
-    (`given`: the fields named on the command line; else those that differ from the defaults) would be silently
-    ignored, so it is refused."""
-    defaults, allowed = Args(), COMMAND_FLAGS + (EVALUATION_FLAGS if args.eval else ())
-    if given is None:
-        given = {f.name for f in dataclasses.fields(Args) if getattr(args, f.name) != getattr(defaults, f.name)}
-    ignored = [f"{flag(name)} {getattr(args, name)}" for name in sorted(set(given) - set(allowed))]
-    if ignored:
-        fail(f"{'--eval' if args.eval else '--resume'} takes every value from the saved run; "
-             f"not used: {', '.join(ignored)}")
-    overrides = {key: getattr(args, key) for key in sorted(set(given) & set(allowed) - set(COMMAND_FLAGS))
-                 if getattr(args, key) != getattr(saved, key)}
-    return dataclasses.replace(saved, **{key: getattr(args, key) for key in COMMAND_FLAGS}, **overrides), overrides
+def init_from_skill(args, training):
+    """--init-from: PPO's network starts as skill --init-skill of a saved run: its policy, value and observation
+    normaliser (the return statistics start afresh: the reward is a new one). A shared network's one-hot skill
+    input, normalised, is a constant: it is folded into the first layers' biases, the same function of the state."""
+    saved, source, _ = load_run(args.init_from)
+    if saved.env_id != args.env_id or args.init_skill >= saved.num_skills or saved.hidden != args.hidden:
+        fail(f"--init-from {args.init_from} is a {saved.env_id} run of {saved.num_skills} skills, --hidden "
+             f"{saved.hidden}: --env-id {args.env_id} --init-skill {args.init_skill} --hidden {args.hidden} "
+             "does not fit it")
+    state = {k: v.clone() for k, v in source.skills[0 if saved.skill_nets == "shared" else args.init_skill]
+             .state_dict().items() if not k.startswith("return_rms")}
+    if saved.skill_nets == "shared":
+        n = state["obs_rms.mean"].shape[0] - saved.num_skills  # the state's dimensions, then the one-hot z
+        z = F.one_hot(torch.tensor(args.init_skill), saved.num_skills).float()
+        constant = source.skills[0].obs_rms.normalize(torch.cat([torch.zeros(n), z]))[n:]
+        for net in ("actor", "critic"):
+            state[f"{net}.0.bias"] += state[f"{net}.0.weight"][:, n:] @ constant
+            state[f"{net}.0.weight"] = state[f"{net}.0.weight"][:, :n]
+        state["obs_rms.mean"], state["obs_rms.var"] = state["obs_rms.mean"][:n], state["obs_rms.var"][:n]
+    state.update({k: v for k, v in training.skills[0].state_dict().items() if k.startswith("return_rms")})
+    training.skills[0].load_state_dict(state)
 
 
 # ----------------------------------------------------------------------------- main
 def main(args, given=None):
     """Train a new run, --resume a saved one or --eval it; returns the last evaluation. given: the flags named on
     the command line (see saved_run_args)."""
-    if args.eval and args.resume:
-        fail("--eval and --resume are two different commands; give one")
     payload, overrides = None, {}
-    if args.eval or args.resume:
-        run_dir = args.eval or args.resume
-        saved, payload = load_checkpoint(run_dir)
-        if args.resume and not payload["optimizers"]:
-            fail(f"{run_dir!r} holds an evaluation-only checkpoint (no optimiser state): --eval it, or train anew")
-        args, overrides = saved_run_args(args, saved, given)
+    if args.eval or args.resume:  # the saved run's Args, checkpoint, and --eval's changed settings
+        args, payload, overrides = saved_run(args, given, PROGRESS)
     args = resolve_args(args)
-    if payload is None:
-        if os.path.isabs(args.run_name) or {"", ".", ".."} & set(args.run_name.replace("\\", "/").split("/")):
-            fail(f"--run-name must name a folder under --runs-dir (not empty, no '.' or '..', not absolute), "
-                 f"got {args.run_name!r}")
-        run_dir = os.path.join(args.runs_dir, args.run_name)
+    run_dir = args.eval or args.resume or run_folder(args.runs_dir, args.run_name)
     lock = open_run_folder(run_dir, new_run=payload is None, overwrite=args.overwrite)
     try:
         device = torch.device("cuda" if args.cuda and torch.cuda.is_available() else "cpu")
@@ -1116,6 +1031,8 @@ def main(args, given=None):
         envs, views, training = setup(args, args.num_envs, device, payload, run_dir)  # resumed: the saved rng too
         if args.eval:
             return evaluate(args, training, views, run_dir, overrides=overrides)
+        if args.init_from and payload is None:
+            init_from_skill(args, training)
         from torch.utils.tensorboard import SummaryWriter
         writer = SummaryWriter(run_dir)
         if payload is None:
@@ -1130,4 +1047,4 @@ def main(args, given=None):
 
 
 if __name__ == "__main__":
-    main(tyro.cli(Args), given=typed_flags(sys.argv[1:]))
+    main(tyro.cli(Args), given=typed_flags(sys.argv[1:], Args.__annotations__))

@@ -1,15 +1,18 @@
-"""The locomotion demonstration (Section 4.2, Figure 6): ReST against DIAYN on a MuJoCo robot, same
-env-step budget, each run being `rest.py` in its own process.
+"""The locomotion study (Section 4.2, Figures 5 and 6): ReST, DIAYN and DADS on MuJoCo robots, robots x
+algorithms x seeds at one env-step budget, each run being `rest.py` in its own process.
 
-    python studies/locomotion.py                                # Hopper-v4, rest.py's MuJoCo defaults
-    python studies/locomotion.py --env-id HalfCheetah-v4 --workers 2
-    python studies/locomotion.py --ray-address auto                 # each run as a task on a Ray cluster
+    python studies/locomotion.py                                   # 3 robots x rest/diayn/dads x seeds 1-3
+    python studies/locomotion.py --env-ids Ant-v5 --algos rest diayn --total-timesteps 500000
+    python studies/locomotion.py --skip-existing                   # go on with a killed study
+    python studies/locomotion.py --ray-address auto                # each run as a task on a Ray cluster
 
 Runs go to runs/locomotion/<env>/<algo>/<seed> (log in stdout.log). Writes, in ./results:
-    locomotion_<env>.png          Figure 6 for every algorithm: x position against time step, 3 rollouts per skill
-    locomotion_<env>.json         per skill: max |x|, final x, gym's return; per run: env steps, training time
-    checkpoints/<env>__<algo>/    each run for evaluation only (policies, reward models, normalisers; no
-                                  optimiser state): `python rest.py --eval results/checkpoints/<env>__rest`
+    locomotion.json                every run's eval.json numbers, and per robot and algorithm the mean and 95%
+                                   bootstrap interval over seeds of x_coverage (xy_coverage) and the mean max |x|
+    figure6.png                    x against time of every skill (x-y robots: y against x), rows robots, columns
+                                   algorithms, the first seed
+    checkpoints/<env>__<algo>/     the first seed's run for evaluation only (networks and normalisers, no
+                                   optimiser state): `python rest.py --eval results/checkpoints/Hopper-v4__rest`
 """
 
 import json
@@ -36,19 +39,24 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 import rest  # noqa: E402
 from studies import cluster  # noqa: E402
+from studies.navigation import rest_version  # noqa: E402
+from studies.stats import interval  # noqa: E402
 
 
 @dataclass
 class Args:
-    env_id: str = "Hopper-v4"
-    """a MuJoCo id rest.py knows (Hopper-v4, HalfCheetah-v4, Walker2d-v4, or their v5)"""
-    algos: tuple[Literal["rest", "diayn", "dads"], ...] = ("rest", "diayn")
+    env_ids: tuple[str, ...] = ("Hopper-v4", "HalfCheetah-v4", "Walker2d-v4")
+    """MuJoCo locomotion ids rest.py accepts (also Ant-v5, Swimmer-v4, ...: any env taking
+    exclude_current_positions_from_observation)"""
+    algos: tuple[Literal["rest", "diayn", "dads"], ...] = ("rest", "diayn", "dads")
     """algorithms, each with rest.py's default networks (ReST independent, DIAYN / DADS shared)"""
-    seed: int = 1
+    seeds: tuple[int, ...] = (1, 2, 3)
     total_timesteps: int = rest.PRESETS["mujoco"]["total_timesteps"]
     """environment steps of every run, every algorithm alike (rest.py's MuJoCo default)"""
-    workers: int = 1
+    workers: int = 2
     """runs at once, one process per core"""
+    skip_existing: bool = False
+    """reuse runs that finished (their rest.py exited 0 after this budget); others start afresh"""
     rest_args: str = ""
     """further rest.py flags for every run, as one string: --rest-args="--num-skills 4 --alpha 1" """
     ray_address: Optional[str] = None
@@ -60,62 +68,96 @@ class Args:
     """CPUs each run's Ray task asks for (and its torch threads); a run with --cuda in --rest-args asks for a GPU"""
 
 
-def start_afresh(algo, args):
-    """Empty the run's folder; return it and the rest.py command that trains and evaluates the run."""
-    directory = os.path.join("runs", "locomotion", args.env_id, algo, str(args.seed))
+def run_dir(env_id, algo, seed):
+    return os.path.join("runs", "locomotion", env_id, algo, str(seed))
+
+
+def finished_run(spec, args):
+    """With --skip-existing, the eval.json of a run that finished with this budget and these flags; else None."""
+    directory = run_dir(*spec)
+    path = os.path.join(directory, "finished.json")
+    if not args.skip_existing or not os.path.isfile(path):
+        return None
+    with open(path) as f:
+        finished = json.load(f)
+    if finished["total_timesteps"] != args.total_timesteps or finished["rest_args"] != args.rest_args:
+        return None
+    with open(os.path.join(directory, "eval.json")) as f:
+        return json.load(f)
+
+
+def start_afresh(spec, args):
+    """Empty the run's folder; return the rest.py command that trains and evaluates the run."""
+    env_id, algo, seed = spec
+    directory = run_dir(*spec)
     shutil.rmtree(directory, ignore_errors=True)
     os.makedirs(directory)
-    return directory, [sys.executable, str(ROOT / "rest.py"), "--env-id", args.env_id, "--algo", algo, "--seed",
-                       str(args.seed), "--total-timesteps", str(args.total_timesteps),
-                       "--runs-dir", os.path.dirname(directory), "--run-name", os.path.basename(directory),
-                       *shlex.split(args.rest_args)]
+    return [sys.executable, str(ROOT / "rest.py"), "--env-id", env_id, "--algo", algo, "--seed", str(seed),
+            "--total-timesteps", str(args.total_timesteps), "--runs-dir", os.path.dirname(directory),
+            "--run-name", os.path.basename(directory), *shlex.split(args.rest_args)]
 
 
-def run(algo, args):
-    directory, command = start_afresh(algo, args)
-    start = time.time()
-    with open(os.path.join(directory, "stdout.log"), "w") as log:
-        code = subprocess.run(command, stdout=log, stderr=subprocess.STDOUT,
-                              env={**os.environ, "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}).returncode
+def ended(spec, code, args, seconds):
+    """The run's eval.json (and finished.json recording how it ran), or None if it failed, its log's end printed."""
+    directory = run_dir(*spec)
     if code != 0:
         with open(os.path.join(directory, "stdout.log")) as log:
-            sys.exit(f"{algo} failed (exit {code}):\n{log.read()[-3000:]}")
+            print(f"FAILED {' '.join(map(str, spec))} (exit {code}):\n{log.read()[-3000:]}", flush=True)
+        return None
+    with open(os.path.join(directory, "finished.json"), "w") as f:
+        json.dump(dict(total_timesteps=args.total_timesteps, rest_args=args.rest_args, seconds=seconds,
+                       rest_py=rest_version()), f)
     with open(os.path.join(directory, "eval.json")) as f:
-        return directory, json.load(f), time.time() - start
+        return json.load(f)
 
 
-def run_on_ray(args):
-    """--ray-address: every run a Ray task (studies/cluster.py), its files written back into its run folder.
-    Returns {algo: (run folder, eval.json, seconds)}; a failed or lost run stops the study, by name."""
-    runs = [start_afresh(algo, args) for algo in args.algos]
-    if "--threads" not in shlex.split(args.rest_args):
-        runs = [(directory, command + ["--threads", str(args.ray_cpus_per_run)]) for directory, command in runs]
-    finished, failed = {}, []
+def run_one(spec, args):
+    """(eval.json or None if the run failed, whether a finished run was reused)."""
+    result = finished_run(spec, args)
+    if result is not None:
+        return result, True
+    command, start = start_afresh(spec, args), time.time()
+    with open(os.path.join(run_dir(*spec), "stdout.log"), "w") as log:
+        code = subprocess.run(command, stdout=log, stderr=subprocess.STDOUT,
+                              env={**os.environ, "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}).returncode
+    return ended(spec, code, args, time.time() - start), False
+
+
+def run_on_ray(jobs, args):
+    """--ray-address: every run not reused is a Ray task (studies/cluster.py), its files written back into its
+    run folder. Returns (eval.json or None, reused) per job, as run_one does; a run Ray lost is None."""
+    results = [(finished_run(spec, args), True) for spec in jobs]
+    fresh = [k for k, (result, _) in enumerate(results) if result is None]
+    runs = []
+    for k in fresh:
+        command = start_afresh(jobs[k], args)
+        if "--threads" not in shlex.split(args.rest_args):
+            command += ["--threads", str(args.ray_cpus_per_run)]
+        runs.append((run_dir(*jobs[k]), command))
     for index, code, node, seconds in cluster.run_on_ray(runs, args.ray_address, args.ray_node_ip,
                                                          args.ray_cpus_per_run):
-        algo, directory = args.algos[index], runs[index][0]
-        name = f"{args.env_id} {algo} seed {args.seed}"
+        spec = jobs[fresh[index]]
         if code is None:
-            failed.append(f"{name} (lost on the Ray cluster: {node})")
-        elif code != 0:
-            with open(os.path.join(directory, "stdout.log")) as log:
-                print(f"FAILED {name} (exit {code}) on {node}:\n{log.read()[-3000:]}", flush=True)
-            failed.append(f"{name} (exit {code}, log in {directory}/stdout.log)")
-        else:
-            with open(os.path.join(directory, "eval.json")) as f:
-                finished[algo] = directory, json.load(f), seconds
-            print(f"{name}: done ({seconds:.0f}s on {node})", flush=True)
-    if failed:
-        sys.exit(f"locomotion.py: {len(failed)} runs failed: " + "; ".join(failed))
-    return {algo: finished[algo] for algo in args.algos}
+            print(f"LOST {' '.join(map(str, spec))} on the Ray cluster: {node}", flush=True)
+        results[fresh[index]] = (None if code is None else ended(spec, code, args, seconds), False)
+        print(status_line(spec, results[fresh[index]][0], f"{seconds:.0f}s on {node}"), end="", flush=True)
+    return results
 
 
-def x_trajectories(directory):
-    """The 3 rollouts per skill of rest.py's evaluation, again (same checkpoint, same seeded generator)."""
+def status_line(spec, result, took):
+    status = "failed" if result is None else (f"x coverage {result['x_coverage']}, max |x| "
+                                              f"{np.mean(result['max_abs_x']):.2f} m mean, "
+                                              f"{max(result['max_abs_x']):.2f} m best")
+    return f"{' '.join(map(str, spec))}: {status} ({took})\n"  # one write per line
+
+
+def trajectories(directory):
+    """The 3 rollouts per skill of rest.py's evaluation, again (same checkpoint, same seeded generator): per skill
+    a list of (T+1, positions) arrays, x first."""
     args, training, views = rest.load_run(directory)
-    trajectories, _ = rest.rollout_skills(args, training, views, 3,
-                                          torch.Generator().manual_seed(rest.seed_of(args, "evaluation actions")))
-    return [[r[:, 0] for r in skill] for skill in trajectories]
+    generator = torch.Generator().manual_seed(rest.seed_of(args, "evaluation actions"))
+    rollouts, _ = rest.rollout_skills(args, training, views, 3, generator)
+    return [[r[:, :max(views.positions, 1)] for r in skill] for skill in rollouts]
 
 
 def export_for_evaluation(directory, target):
@@ -127,46 +169,120 @@ def export_for_evaluation(directory, target):
     shutil.copy(os.path.join(directory, "eval.json"), os.path.join(target, "eval.json"))
 
 
+def summarise(runs, env_ids, algos):
+    """Per robot and algorithm: x_coverage (and xy_coverage), the mean max |x| and the mean gym return, each as
+    per-seed values with the mean and its 95% bootstrap interval; the forward / backward / in-place counts summed."""
+    table = {}
+    for env_id in env_ids:
+        for algo in algos:
+            here = [r for r in runs if r["env_id"] == env_id and r["algo"] == algo]
+            if not here:
+                continue
+            cell = dict(seeds=[r["seed"] for r in here],
+                        x_coverage=interval([r["x_coverage"] for r in here]),
+                        mean_max_abs_x=interval([np.mean(r["max_abs_x"]) for r in here]),
+                        best_max_abs_x=interval([np.max(r["max_abs_x"]) for r in here]),
+                        mean_return=interval([np.mean(r["episodic_return"]) for r in here]),
+                        **{key: int(sum(r[key] for r in here)) for key in ("forward", "backward", "in_place")})
+            if all("xy_coverage" in r for r in here):
+                cell["xy_coverage"] = interval([r["xy_coverage"] for r in here])
+            table.setdefault(env_id, {})[algo] = cell
+    return table
+
+
+def plot_figure6(paths, env_ids, algos, seed, path):
+    """Rows: robots; columns: algorithms; x against time (x-y robots: y against x), one colour per skill."""
+    fig, axes = plt.subplots(len(env_ids), len(algos), figsize=(4.2 * len(algos), 3.0 * len(env_ids)),
+                             squeeze=False)
+    for row, env_id in enumerate(env_ids):
+        for col, algo in enumerate(algos):
+            ax = axes[row][col]
+            if (env_id, algo) not in paths:
+                ax.set_axis_off()
+                continue
+            for skill, rollouts in enumerate(paths[env_id, algo]):
+                for r in rollouts:
+                    ax.plot(*(r.T if r.shape[1] > 1 else (r[:, 0],)), color=f"C{skill % 10}", lw=0.8)
+            planar = paths[env_id, algo][0][0].shape[1] == 1
+            ax.set(xlabel="time step" if planar else "x (m)", ylabel="x (m)" if planar else "y (m)",
+                   title=f"{env_id}: {rest_label(algo)}")
+    fig.suptitle(f"Figure 6: every skill's position, 3 evaluation rollouts each (seed {seed})")
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+
+
+def rest_label(algo):
+    return {"rest": "ReST", "diayn": "DIAYN", "dads": "DADS"}[algo]
+
+
 def main(args):
-    rest.resolve_args(rest.Args(env_id=args.env_id))  # an unknown id: rest.py's one-line error, now
-    if rest.env_family(args.env_id) != "mujoco":
-        sys.exit(f"locomotion.py: --env-id must be a MuJoCo id, got {args.env_id!r}")
+    for env_id in args.env_ids:
+        rest.resolve_args(rest.Args(env_id=env_id))  # an unknown id: rest.py's one-line error, now
+        if rest.env_family(env_id) != "mujoco":
+            sys.exit(f"locomotion.py: --env-ids must be MuJoCo locomotion ids, got {env_id!r}")
     start = time.time()
+    # seed after seed: a study stopped early has every robot and algorithm at its first seeds
+    jobs = [(env_id, algo, seed) for seed in args.seeds for env_id in args.env_ids for algo in args.algos]
+    where = f"on the Ray cluster at {args.ray_address}" if args.ray_address else f"{args.workers} at a time"
+    print(f"{len(jobs)} runs of {args.total_timesteps:,} env steps, {where}", flush=True)
+
+    def job(spec):
+        t0 = time.time()
+        result, reused = run_one(spec, args)
+        print(status_line(spec, result, "reused" if reused else f"{time.time() - t0:.0f}s"), end="", flush=True)
+        return result, reused
+
     if args.ray_address is None:
         with ThreadPoolExecutor(args.workers) as pool:
-            finished = dict(zip(args.algos, pool.map(lambda algo: run(algo, args), args.algos)))
+            results = list(pool.map(job, jobs))
     else:
-        finished = run_on_ray(args)
-    wall = time.time() - start
-    name = args.env_id.lower().replace("-", "_")
+        results = run_on_ray(jobs, args)
+    runs, failed = [], []
+    for spec, (result, reused) in zip(jobs, results):
+        if result is None:
+            failed.append(dict(zip(("env_id", "algo", "seed"), spec)))
+            continue
+        with open(os.path.join(run_dir(*spec), "finished.json")) as f:
+            finished = json.load(f)
+        runs.append(dict(env_id=spec[0], algo=spec[1], seed=spec[2], run_dir=run_dir(*spec), reused=reused,
+                         rest_py=finished["rest_py"], seconds=finished["seconds"],
+                         **{key: result[key] for key in ("env_steps", "x_coverage", "forward", "backward", "in_place",
+                                                         "max_abs_x", "final_x", "episodic_return") + (
+                             ("xy_coverage",) if "xy_coverage" in result else ())}))
+    table = summarise(runs, args.env_ids, args.algos)
     os.makedirs("results", exist_ok=True)
-    fig, axes = plt.subplots(1, len(finished), figsize=(5.5 * len(finished), 3.8), sharey=True, squeeze=False)
-    summary = dict(env_id=args.env_id, seed=args.seed, total_timesteps=args.total_timesteps,
-                   rest_args=args.rest_args, wall_seconds=wall, workers=args.workers, runs={})
-    for ax, (algo, (directory, result, seconds)) in zip(axes[0], finished.items()):
-        for skill, rollouts in enumerate(x_trajectories(directory)):
-            for k, x in enumerate(rollouts):
-                ax.plot(x, color=f"C{skill % 10}", lw=1, label=f"skill {skill}" if k == 0 else None)
-        ax.set(xlabel="time step", ylabel="x position (m)",
-               title=f"{algo}: {result['env_steps']:,} steps, max |x| {max(result['max_abs_x']):.2f} m")
-        summary["runs"][algo] = dict(env_steps=result["env_steps"], seconds=seconds,
-                                     max_abs_x=result["max_abs_x"], final_x=result["final_x"],
-                                     episodic_return=result["episodic_return"])
-    axes[0][-1].legend(fontsize=7, loc="best")
-    fig.suptitle(f"Figure 6 on {args.env_id}: x position of every skill, 3 rollouts each (seed {args.seed})")
-    fig.tight_layout()
-    fig.savefig(os.path.join("results", f"locomotion_{name}.png"), dpi=100)
-    plt.close(fig)
-    with open(os.path.join("results", f"locomotion_{name}.json"), "w") as f:
-        json.dump(summary, f, indent=2)
-    for algo, (directory, _, _) in finished.items():
-        export_for_evaluation(directory, os.path.join("results", "checkpoints", f"{args.env_id}__{algo}"))
-    for algo, run_summary in summary["runs"].items():
-        x = np.array(run_summary["max_abs_x"])
-        print(f"{algo:>6}: max |x| per skill {np.round(x, 2).tolist()}; best {x.max():.2f} m, mean {x.mean():.2f} m "
-              f"({run_summary['seconds']:.0f} s)")
-    where = f"on the Ray cluster at {args.ray_address}" if args.ray_address else f"{args.workers} at a time"
-    print(f"{len(finished)} runs in {wall / 60:.1f} min ({where})")
+    first = args.seeds[0]
+    firsts = {(r["env_id"], r["algo"]): r for r in runs if r["seed"] == first}
+    if firsts:
+        plot_figure6({key: trajectories(r["run_dir"]) for key, r in firsts.items()}, args.env_ids, args.algos, first,
+                     "results/figure6.png")
+    for (env_id, algo), r in firsts.items():
+        export_for_evaluation(r["run_dir"], os.path.join("results", "checkpoints", f"{env_id}__{algo}"))
+    versions = sorted({r["rest_py"] for r in runs})
+    report = dict(command=" ".join(["python", "studies/locomotion.py", *sys.argv[1:]]),
+                  total_timesteps=args.total_timesteps, seeds=list(args.seeds), rest_args=args.rest_args,
+                  rest_py_versions=versions,
+                  metrics="x_coverage: distinct 1 m cells of floor(x) over 3 evaluation rollouts of every skill "
+                          "(xy_coverage: of (floor(x), floor(y))); forward / backward / in place: a skill's mean "
+                          "final x > 0.5 m, < -0.5 m, between; intervals: 95% percentile bootstrap over seeds",
+                  wall_seconds=time.time() - start, summary=table, runs=runs, failed=failed)
+    with open("results/locomotion.json", "w") as f:
+        json.dump(report, f, indent=1)
+    print(f"\n{'robot':<16}{'algorithm':<10}{'x coverage (cells)':>26}{'mean max |x| (m)':>26}  fwd/back/in place")
+    for env_id, per_algo in table.items():
+        for algo, cell in per_algo.items():
+            cov, far = cell["x_coverage"], cell["mean_max_abs_x"]
+            print(f"{env_id:<16}{rest_label(algo):<10}{cov['mean']:>8.1f} "
+                  f"[{cov['ci95'][0]:5.1f}, {cov['ci95'][1]:5.1f}]{far['mean']:>14.2f} [{far['ci95'][0]:5.2f}, {far['ci95'][1]:5.2f}]"
+                  f"  {cell['forward']}/{cell['backward']}/{cell['in_place']}")
+    if len(versions) > 1:
+        print(f"warning: the runs were trained by {len(versions)} versions of rest.py: {versions}", file=sys.stderr)
+    print(f"{len(runs)} runs ({sum(r['reused'] for r in runs)} reused) in {report['wall_seconds'] / 60:.1f} min, "
+          f"{where}; wrote results/locomotion.json, results/figure6.png, results/checkpoints/")
+    if failed:
+        print(f"{len(failed)} runs failed: {failed}", file=sys.stderr)
+        sys.exit(1)
 
 
 if __name__ == "__main__":

@@ -2,11 +2,13 @@
 DADS-i and the ablation no paper has (ReST's Eq. 7 reward, trained in parallel), on the four mazes.
 
 Each run is `rest.py` in its own process (one per core, OMP_NUM_THREADS=1), in
-runs/navigation/<maze>/<algo>/<seed>, with its log in stdout.log there. rest.py evaluates the
-converged model 3 times (SC from 1 rollout per skill, MI from 20: eval.json's `*_repeats`); this
-script gathers them and reports, per maze and algorithm, mean +- std over seeds x evaluations.
+runs/navigation/<maze>/<algo>/<seed>, with its log in stdout.log there. rest.py evaluates the model
+after every second round (eval_history.jsonl) and the converged one 3 times (SC from 1 rollout per skill,
+MI from 20: eval.json's `*_repeats`); this script takes each seed's mean of those 3 and reports, per
+maze and algorithm, the per-seed values, their mean with a 95% bootstrap interval over seeds, and
+ReST's probability of improvement over every other algorithm (the share of seed pairs it wins).
 
-    python studies/navigation.py                                   # the whole study: 4 mazes x 6 algos x 3 seeds
+    python studies/navigation.py                                   # the whole study: 4 mazes x 6 algos x 5 seeds
     python studies/navigation.py --mazes DoorMaze --skip-existing  # one maze; reuse finished runs
     python studies/navigation.py --maze-files my_maze.json         # your own maze beside the four
     python studies/navigation.py --ray-address auto                # every run as a task on a Ray cluster
@@ -15,6 +17,7 @@ Like rest.py it works in the current directory (run it from the repository root)
 ./runs/navigation, and in ./results:
     navigation.json              every run's numbers, the aggregates, the budget, the wall time
     navigation.png               Figure 4's right columns: SC and MI per algorithm and maze
+    navigation_curves.png        SC and MI against env steps, per maze and algorithm (mean, 95% interval)
     <maze>.png                   Figure 4's left columns: 20 rollouts of every skill, per algorithm (first seed)
     exploration_degradation.png  Figure 1 on DoorMaze (when rest and diayn are among --algos)
 """
@@ -44,6 +47,7 @@ sys.path.insert(0, str(ROOT))
 import mazes  # noqa: E402
 import rest  # noqa: E402
 from studies import cluster  # noqa: E402
+from studies.stats import interval, probability_of_improvement  # noqa: E402
 
 # The compared algorithms, as rest.py flags (--skill-nets spelled out, whatever rest.py's default).
 ALGOS = {
@@ -68,7 +72,7 @@ class Args:
     algos: tuple[AlgoName, ...] = tuple(ALGOS)
     """algorithms to run: rest (ReST), diayn / dads (one skill-conditioned network), diayn-i / dads-i
     (one network per skill), rest-parallel (Eq. 7 reward, parallel schedule)"""
-    seeds: tuple[int, ...] = (1, 2, 3)
+    seeds: tuple[int, ...] = (1, 2, 3, 4, 5)
     """seeds of every maze x algorithm (the paper: 3)"""
     total_timesteps: int = rest.PRESETS["maze"]["total_timesteps"]
     """environment steps of every run, every algorithm alike (rest.py's maze default)"""
@@ -125,7 +129,8 @@ def read_eval(directory):
 def finished_run(maze, algo, seed, args):
     """With --skip-existing, the eval.json of a run that finished the full budget; otherwise None."""
     result = read_eval(run_dir(maze, algo, seed)) if args.skip_existing else None
-    if result is not None and result["env_steps"] == final_steps(args.total_timesteps):
+    history = os.path.join(run_dir(maze, algo, seed), "eval_history.jsonl")  # every evaluation, for the curves
+    if result is not None and result["env_steps"] == final_steps(args.total_timesteps) and os.path.isfile(history):
         return result
     return None
 
@@ -141,7 +146,7 @@ def start_afresh(maze, algo, seed, args):
     env_id = file_mazes(args.maze_files)[maze][0] if maze not in mazes.MAZES else f"{maze}-v0"
     return [sys.executable, str(ROOT / "rest.py"), "--env-id", env_id, *ALGOS[algo], "--seed", str(seed),
             "--run-name", os.path.join("navigation", maze, algo, str(seed)),
-            "--total-timesteps", str(args.total_timesteps)]
+            "--total-timesteps", str(args.total_timesteps), "--eval-every-rounds", "2"]
 
 
 def ended(maze, algo, seed, code):
@@ -204,19 +209,45 @@ def train_seconds(directory):
 
 # ----------------------------------------------------------------------------- aggregation
 def aggregate(runs):
-    """Per maze and algorithm: SC and MI, mean +- std (population std) over every seed x evaluation,
-    and each seed's mean over its evaluations (the paper's histograms: 3 seeds x 3 evaluations)."""
+    """Per maze and algorithm, SC and MI: each seed's mean over its 3 evaluations (per_seed), their mean and 95%
+    bootstrap interval over seeds; and per maze ReST's probability of improvement over each other algorithm."""
     table = {}
     for run in runs:
-        cell = table.setdefault(run["maze"], {}).setdefault(run["algo"], {"runs": []})
-        cell["runs"].append(run)
+        table.setdefault(run["maze"], {}).setdefault(run["algo"], []).append(run)
     for per_algo in table.values():
-        for algo, cell in per_algo.items():
-            runs_here = cell.pop("runs")
+        for algo, runs_here in per_algo.items():
+            cell = {}
             for metric in ("state_coverage", "mutual_information"):
-                values = [v for run in runs_here for v in run[f"{metric}_repeats"]]
-                cell[metric] = dict(mean=float(np.mean(values)), std=float(np.std(values)), n=len(values), per_seed={
-                    str(run["seed"]): float(np.mean(run[f"{metric}_repeats"])) for run in runs_here})
+                seeds = {str(run["seed"]): float(np.mean(run[f"{metric}_repeats"])) for run in runs_here}
+                cell[metric] = dict(interval(list(seeds.values())), per_seed=seeds)
+            per_algo[algo] = cell
+        if "rest" in per_algo:
+            for metric in ("state_coverage", "mutual_information"):
+                ours = list(per_algo["rest"][metric]["per_seed"].values())
+                for algo, cell in per_algo.items():
+                    if algo != "rest":
+                        cell[metric]["rest_improvement_probability"] = probability_of_improvement(
+                            ours, list(cell[metric]["per_seed"].values()))
+    return table
+
+
+def read_history(directory):
+    with open(os.path.join(directory, "eval_history.jsonl")) as f:
+        return [json.loads(line) for line in f]
+
+
+def curves(runs):
+    """SC and MI against env steps: per maze and algorithm, the steps of every evaluation and at each the mean
+    and 95% bootstrap interval over the seeds (each seed's value the mean of its evaluation's repeats)."""
+    table = {}
+    for run in runs:
+        table.setdefault(run["maze"], {}).setdefault(run["algo"], []).append(read_history(run["run_dir"]))
+    for per_algo in table.values():
+        for algo, histories in per_algo.items():
+            steps = sorted(set.intersection(*({line["env_steps"] for line in h} for h in histories)))
+            per_algo[algo] = dict(env_steps=steps, **{metric: [interval([
+                np.mean(next(line for line in h if line["env_steps"] == step)[f"{metric}_repeats"])
+                for h in histories]) for step in steps] for metric in ("state_coverage", "mutual_information")})
     return table
 
 
@@ -233,8 +264,8 @@ def converged_trajectories(directory, rollouts=20):
 
 # ----------------------------------------------------------------------------- figures
 def plot_metrics(table, algos, path):
-    """Figure 4's right columns: one row per maze, SC and MI bars per algorithm, error bars = std over
-    seeds x evaluations, each seed's mean as a dot."""
+    """Figure 4's right columns: one row per maze, SC and MI bars per algorithm (the mean over seeds), error
+    bars its 95% bootstrap interval, each seed's value as a dot."""
     names = list(table)
     fig, axes = plt.subplots(len(names), 2, figsize=(9, 2.6 * len(names)), squeeze=False,
                              layout="constrained")
@@ -243,7 +274,8 @@ def plot_metrics(table, algos, path):
         for ax, metric, label in zip(row, ("state_coverage", "mutual_information"), ("SC", "MI (nats)")):
             cells = [table[maze][a][metric] for a in present]
             x = np.arange(len(present))
-            ax.bar(x, [c["mean"] for c in cells], yerr=[c["std"] for c in cells], capsize=3,
+            errors = np.array([[c["mean"] - c["ci95"][0], c["ci95"][1] - c["mean"]] for c in cells]).T
+            ax.bar(x, [c["mean"] for c in cells], yerr=errors, capsize=3,
                    color=[f"C{list(ALGOS).index(a)}" for a in present])
             for k, c in enumerate(cells):
                 seeds = list(c["per_seed"].values())
@@ -252,6 +284,23 @@ def plot_metrics(table, algos, path):
             ax.set(ylabel=label, title=f"{maze}: {label}")
         row[0].set_ylim(0, 1)
         row[1].set_ylim(0, np.log(rest.Args.num_skills))
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+
+
+def plot_curves(table, algos, path):
+    """SC and MI against env steps, one row per maze: the mean over seeds, shaded its 95% bootstrap interval."""
+    fig, axes = plt.subplots(len(table), 2, figsize=(9, 2.6 * len(table)), squeeze=False, layout="constrained")
+    for row, (maze, per_algo) in zip(axes, table.items()):
+        for ax, metric, label in zip(row, ("state_coverage", "mutual_information"), ("SC", "MI (nats)")):
+            for algo in (a for a in algos if a in per_algo):
+                steps, points = np.array(per_algo[algo]["env_steps"]) / 1e6, per_algo[algo][metric]
+                colour = f"C{list(ALGOS).index(algo)}"
+                ax.plot(steps, [p["mean"] for p in points], color=colour, label=LABELS[algo], lw=1.2)
+                ax.fill_between(steps, [p["ci95"][0] for p in points], [p["ci95"][1] for p in points],
+                                color=colour, alpha=0.2, lw=0)
+            ax.set(xlabel="env steps (millions)", ylabel=label, title=f"{maze}: {label}")
+    axes[0][1].legend(fontsize=7, loc="lower right")
     fig.savefig(path, dpi=100)
     plt.close(fig)
 
@@ -380,12 +429,14 @@ def main(args):
     report = dict(total_timesteps=args.total_timesteps, seeds=list(args.seeds), workers=args.workers,
                   rest_py_versions=versions,
                   command=" ".join(["python", "studies/navigation.py", *sys.argv[1:]]),
-                  metrics="SC: 1 rollout per skill, MI: 20, each 3 times per model, 10 x 10 cells; "
-                          "mean +- population std over seeds x evaluations",
+                  metrics="SC: 1 rollout per skill, MI: 20, each 3 times per model, 10 x 10 cells; a seed's "
+                          "value: the mean of its 3; over seeds: mean and 95% percentile-bootstrap interval; "
+                          "rest_improvement_probability: share of seed pairs in which ReST's value is higher",
                   train_seconds_total=sum(run["train_seconds"] for run in runs),
-                  aggregates=table, runs=runs, failed=failed)
+                  aggregates=table, curves=curves(runs), runs=runs, failed=failed)
     if table:
         plot_metrics(table, args.algos, "results/navigation.png")
+        plot_curves(report["curves"], args.algos, "results/navigation_curves.png")
     first_seed = args.seeds[0]
     for maze in table:
         finished = {r["algo"]: r for r in runs if r["maze"] == maze and r["seed"] == first_seed}
@@ -400,13 +451,16 @@ def main(args):
     with open("results/navigation.json", "w") as f:
         json.dump(report, f, indent=1)
 
-    print(f"\n{'maze':<12}{'algorithm':<16}{'SC':>16}{'MI (nats)':>16}{'n':>4}")
+    print(f"\n{'maze':<12}{'algorithm':<16}{'SC [95% interval]':>24}{'MI (nats) [95% interval]':>28}"
+          f"{'seeds':>6}{'P(ReST > it), SC':>18}")
     for maze, per_algo in table.items():
         for algo in args.algos:
             if algo in per_algo:
                 sc, mi = per_algo[algo]["state_coverage"], per_algo[algo]["mutual_information"]
-                print(f"{maze:<12}{LABELS[algo]:<16}{sc['mean']:>9.3f} +- {sc['std']:.3f}"
-                      f"{mi['mean']:>9.3f} +- {mi['std']:.3f}{sc['n']:>4}")
+                better = sc.get("rest_improvement_probability")
+                print(f"{maze:<12}{LABELS[algo]:<16}{sc['mean']:>8.3f} [{sc['ci95'][0]:.3f}, {sc['ci95'][1]:.3f}]"
+                      f"{mi['mean']:>12.3f} [{mi['ci95'][0]:.3f}, {mi['ci95'][1]:.3f}]{len(sc['per_seed']):>6}"
+                      + (f"{better:>18.2f}" if better is not None else ""))
     if "exploration_degradation" in report:
         shares = report["exploration_degradation"]
         print("\nDoorMaze right room (x > 0.5) visited, mean over seeds "

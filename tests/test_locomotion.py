@@ -3,12 +3,17 @@
 import json
 import os
 import shutil
+import subprocess
+import sys
 
+import gymnasium as gym
 import numpy as np
 import pytest
 import torch
 
 import rest
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 
 def tiny_args(tmp_path, env_id, **overrides):
@@ -31,25 +36,28 @@ def test_locomotion_trains_and_evaluates_with_figure_6(tmp_path, env_id):
         assert json.load(f) == result
 
 
-def test_policy_never_sees_x_while_the_rnd_does(tmp_path):
-    """The authors' code: the RND sees the x position, the policy does not, or no skill is rewarded for going far."""
-    args = rest.resolve_args(tiny_args(tmp_path, "Hopper-v4"))
-    envs = rest.make_envs(args, 1)
-    views = rest.Views("mujoco", envs.single_observation_space)
+@pytest.mark.parametrize("env_id, positions", [("Hopper-v4", 1), ("Ant-v5", 2), ("Swimmer-v4", 2)])
+def test_policy_never_sees_the_position_while_the_rnd_does(tmp_path, env_id, positions):
+    """The authors' code: the RND sees the position (x; Ant and Swimmer: x and y), the policy does not, or no skill
+    is rewarded for going far. One rule for every env taking exclude_current_positions_from_observation."""
+    args = rest.resolve_args(tiny_args(tmp_path, env_id))
+    envs, views, training = rest.setup(args, 1, torch.device("cpu"))
     obs, _ = envs.reset(seed=0)
     obs = torch.as_tensor(views.encode(obs))
-    assert obs.shape[1] == 12  # x included: exclude_current_positions_from_observation=False
-    training = rest.new_training_state(args, views, envs.single_action_space, "cpu")
-    moved = obs.clone()
-    moved[:, 0] += 3.0  # the robot 3 m further along x, all else equal
+    unobserved = gym.make(env_id).observation_space.shape[0]  # gymnasium's default leaves the position out
+    assert views.positions == positions and obs.shape[1] == unobserved + positions
+    assert views.policy_dim == unobserved and views.model_dim == unobserved + positions
     skill, rnd = training.skills[0], training.models[0]
-    with torch.no_grad():
-        assert torch.equal(rest.act(args, training.skills, obs[:, views.policy], torch.zeros(1, dtype=torch.long),
-                                    greedy=True)[0],
-                           rest.act(args, training.skills, moved[:, views.policy], torch.zeros(1, dtype=torch.long),
-                                    greedy=True)[0])
-        assert torch.equal(skill.value(obs[:, views.policy]), skill.value(moved[:, views.policy]))
-        assert not torch.equal(rnd.rnd_error(obs[:, views.model]), rnd.rnd_error(moved[:, views.model]))
+    for axis in range(positions):
+        moved = obs.clone()
+        moved[:, axis] += 3.0  # the robot 3 m further along this axis, all else equal
+        with torch.no_grad():
+            assert torch.equal(rest.act(args, training.skills, obs[:, views.policy], torch.zeros(1, dtype=torch.long),
+                                        greedy=True)[0],
+                               rest.act(args, training.skills, moved[:, views.policy],
+                                        torch.zeros(1, dtype=torch.long), greedy=True)[0])
+            assert torch.equal(skill.value(obs[:, views.policy]), skill.value(moved[:, views.policy]))
+            assert not torch.equal(rnd.rnd_error(obs[:, views.model]), rnd.rnd_error(moved[:, views.model]))
 
 
 def test_checkpoint_keeps_normalisers_so_eval_reproduces_training_numbers(tmp_path):
@@ -115,3 +123,83 @@ def test_shipped_hopper_checkpoints_evaluate_to_their_eval_json(tmp_path, algo):
         saved = json.load(f)
     assert saved["env_steps"] == 999_424 and len(saved["max_abs_x"]) == 10
     assert rest.main(rest.Args(eval=str(copy))) == saved
+
+
+def test_x_coverage_counts_the_distinct_1m_cells_the_evaluation_rollouts_visit(tmp_path):
+    """Issue 14, LSD/METRA's coverage: each rollout moves < 1 m per step from x = 0, so the cells visited by all
+    rollouts are every cell from the lowest x to the highest; the skills end forward, backward or in place."""
+    args = tiny_args(tmp_path, "HalfCheetah-v4", num_skills=3)
+    result = rest.main(args)
+    saved, training, views = rest.load_run(os.path.join(args.runs_dir, args.run_name))
+    trajectories, _ = rest.rollout_skills(saved, training, views, 3,
+                                          torch.Generator().manual_seed(rest.seed_of(saved, "evaluation actions")))
+    x = np.concatenate([r[:, 0] for skill in trajectories for r in skill])
+    assert result["x_coverage"] == int(np.floor(x.max()) - np.floor(x.min())) + 1
+    final = np.array(result["final_x"])
+    assert (result["forward"], result["backward"], result["in_place"]) == (
+        (final > 0.5).sum(), (final < -0.5).sum(), (np.abs(final) <= 0.5).sum())
+    assert result["forward"] + result["backward"] + result["in_place"] == args.num_skills
+    assert "xy_coverage" not in result  # a planar robot has no y
+
+
+def test_ant_trains_with_x_and_y_hidden_from_the_policy_and_reports_xy_coverage(tmp_path):
+    """Issue 14, beyond the paper: Ant-v5 through the same rule; the x-y cells of all rollouts are counted."""
+    args = tiny_args(tmp_path, "Ant-v5", num_steps=64, total_timesteps=64 * 4)
+    result = rest.main(args)
+    assert 1 <= result["xy_coverage"] <= result["x_coverage"] * 1000
+    assert result["xy_coverage"] >= result["x_coverage"]  # every x cell is seen with at least one y cell
+    assert os.path.isfile(os.path.join(args.runs_dir, args.run_name, "x_position.png"))
+
+
+@pytest.mark.parametrize("env_id, words", [
+    ("CartPole-v1", ["CartPole-v1", "exclude_current_positions_from_observation"]),
+    ("NoSuchRobot-v9", ["NoSuchRobot-v9", "DoorMaze-v0", "Hopper-v4"])])
+def test_an_env_without_the_position_switch_is_refused_in_one_line(tmp_path, env_id, words):
+    """Issue 14: an env whose constructor cannot hide the position from the policy (or no env at all) gets one line
+    and exit status 2."""
+    done = subprocess.run([sys.executable, os.path.join(ROOT, "rest.py"), "--env-id", env_id], capture_output=True,
+                          text=True, cwd=tmp_path, timeout=120)
+    assert done.returncode == 2 and len(done.stderr.strip().splitlines()) == 1, done.stderr
+    assert all(word in done.stderr for word in words)
+
+
+@pytest.mark.parametrize("algo", ["rest", "diayn"])
+def test_init_from_starts_ppo_from_exactly_the_saved_skill(tmp_path, algo):
+    """Issue 15: --init-from RUN --init-skill K gives PPO skill K's policy, value and normaliser: its first actions
+    (sampled with one seeded generator, and the mode) and values are the skill's. DIAYN's shared network has its
+    one-hot skill input folded into the first layers."""
+    source = tiny_args(tmp_path, "Hopper-v4", algo=algo, num_skills=3, run_name="source")
+    rest.main(source)
+    folder = os.path.join(source.runs_dir, "source")
+    saved, skills, views = rest.load_run(folder)
+    args = rest.resolve_args(tiny_args(tmp_path, "Hopper-v4", algo="ppo", init_from=folder, init_skill=2,
+                                       run_name="ppo"))
+    envs, ppo_views, ppo = rest.setup(args, 4, torch.device("cpu"))
+    rest.init_from_skill(args, ppo)
+    obs = torch.as_tensor(ppo_views.encode(envs.reset(seed=3)[0])[:, ppo_views.policy])
+    for greedy in (True, False):
+        own = rest.act(saved, skills.skills, obs, torch.full((4,), 2), torch.Generator().manual_seed(7), greedy)
+        started = rest.act(args, ppo.skills, obs, torch.zeros(4, dtype=torch.long),
+                           torch.Generator().manual_seed(7), greedy)
+        for a, b in zip(own, started):
+            np.testing.assert_allclose(np.asarray(a), np.asarray(b), rtol=1e-5, atol=1e-5)
+    other = rest.act(saved, skills.skills, obs, torch.full((4,), 0), greedy=True)[0]
+    assert not torch.allclose(other, started[0]) or algo == "rest"  # DIAYN's skills differ by z from the start
+    result = rest.main(tiny_args(tmp_path, "Hopper-v4", algo="ppo", init_from=folder, init_skill=2, run_name="run"))
+    assert len(result["episodic_return"]) == 1  # the fine-tuning trains and evaluates
+
+
+def test_init_from_refuses_what_does_not_fit(tmp_path):
+    """Issue 15: --init-from only for --algo ppo, and only a skill the run has, of the same env and width."""
+    source = tiny_args(tmp_path, "Hopper-v4", num_skills=2, run_name="source")
+    rest.main(source)
+    folder = os.path.join(source.runs_dir, "source")
+    for flags, word in ((["--algo", "rest"], "--algo rest"), (["--algo", "ppo", "--init-skill", "2"], "--init-skill 2"),
+                        (["--algo", "ppo", "--env-id", "Walker2d-v4"], "Walker2d-v4"),
+                        (["--algo", "ppo", "--hidden", "32"], "--hidden 32")):
+        argv = ["--env-id", "Hopper-v4", "--init-from", folder, "--runs-dir", str(tmp_path), *flags]
+        done = subprocess.run([sys.executable, os.path.join(ROOT, "rest.py"), *argv], capture_output=True,
+                              text=True, cwd=tmp_path, timeout=120)
+        errors = [line for line in done.stderr.splitlines() if "rest.py: error:" in line]  # (and gym's v4 warning)
+        assert done.returncode == 2 and len(errors) == 1 and "Traceback" not in done.stderr, done.stderr
+        assert word in errors[0]

@@ -1,4 +1,5 @@
-"""studies/locomotion.py: Figure 6 for ReST and DIAYN from one command, and the evaluation-only checkpoint."""
+"""studies/locomotion.py: robots x algorithms x seeds from one command, intervals over seeds, Figure 6, the
+evaluation-only checkpoints, and --skip-existing."""
 
 import json
 import os
@@ -11,22 +12,32 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 SCRIPT = os.path.join(ROOT, "studies", "locomotion.py")
 TINY = ["--rest-args=--num-skills 2 --num-envs 1 --num-steps 128 --num-minibatches 4 --update-epochs 2 "
         "--model-steps 3 --epochs-per-skill 1"]
+RUNS = ["--env-ids", "Hopper-v4", "--algos", "rest", "diayn", *TINY]
+STUDY = [*RUNS, "--seeds", "1", "2", "--total-timesteps", "640"]
 
 
-def test_tiny_demo_writes_figure_json_and_a_checkpoint_that_evaluates_to_the_same_numbers(tmp_path):
-    done = subprocess.run([sys.executable, SCRIPT, "--total-timesteps", "640", *TINY], cwd=tmp_path,
-                          capture_output=True, text=True, timeout=600)
+def study(tmp_path, *argv):
+    done = subprocess.run([sys.executable, SCRIPT, *argv], cwd=tmp_path, capture_output=True, text=True, timeout=600)
     assert done.returncode == 0, done.stdout + done.stderr
-    with open(tmp_path / "results" / "locomotion_hopper_v4.json") as f:
-        summary = json.load(f)
-    assert set(summary["runs"]) == {"rest", "diayn"}
-    for run in summary["runs"].values():
-        assert len(run["max_abs_x"]) == len(run["final_x"]) == 2 and run["env_steps"] == 640
-    assert (tmp_path / "results" / "locomotion_hopper_v4.png").stat().st_size > 10_000
+    with open(tmp_path / "results" / "locomotion.json") as f:
+        return json.load(f), done.stdout
+
+
+def test_study_writes_intervals_figure_6_and_checkpoints_that_evaluate_to_the_same_numbers(tmp_path):
+    report, _ = study(tmp_path, *STUDY)
+    assert [(r["algo"], r["seed"]) for r in report["runs"]] == [("rest", 1), ("diayn", 1), ("rest", 2), ("diayn", 2)]
+    for algo, cell in report["summary"]["Hopper-v4"].items():
+        runs = [r for r in report["runs"] if r["algo"] == algo]
+        coverage = cell["x_coverage"]
+        assert coverage["per_seed"] == [r["x_coverage"] for r in runs]
+        assert coverage["ci95"][0] <= coverage["mean"] <= coverage["ci95"][1]
+        assert cell["forward"] + cell["backward"] + cell["in_place"] == 2 * 2  # 2 skills x 2 seeds
+        assert all(r["env_steps"] == 640 and len(r["max_abs_x"]) == 2 for r in runs)
+    assert (tmp_path / "results" / "figure6.png").stat().st_size > 10_000
     exported = tmp_path / "results" / "checkpoints" / "Hopper-v4__rest"
     with open(exported / "eval.json") as f:
         trained = json.load(f)
-    assert trained["max_abs_x"] == summary["runs"]["rest"]["max_abs_x"]
+    assert trained["x_coverage"] == report["runs"][0]["x_coverage"]
     again = subprocess.run([sys.executable, os.path.join(ROOT, "rest.py"), "--eval", str(exported)], cwd=tmp_path,
                            capture_output=True, text=True, timeout=300)
     assert again.returncode == 0, again.stderr
@@ -37,8 +48,18 @@ def test_tiny_demo_writes_figure_json_and_a_checkpoint_that_evaluates_to_the_sam
     assert refused.returncode == 2 and "evaluation-only" in refused.stderr and "Traceback" not in refused.stderr
 
 
+def test_skip_existing_reuses_finished_runs_and_reruns_a_killed_or_other_budget_run(tmp_path):
+    first, _ = study(tmp_path, *RUNS, "--seeds", "1", "--total-timesteps", "640")  # seed 1 only (a killed study)
+    os.remove(tmp_path / "runs" / "locomotion" / "Hopper-v4" / "diayn" / "1" / "finished.json")  # killed mid-run
+    again, out = study(tmp_path, *STUDY, "--skip-existing")
+    assert [r["reused"] for r in again["runs"]] == [True, False, False, False]
+    assert again["runs"][0]["x_coverage"] == first["runs"][0]["x_coverage"]
+    other, _ = study(tmp_path, *RUNS, "--seeds", "1", "2", "--total-timesteps", "768", "--skip-existing")
+    assert not any(r["reused"] for r in other["runs"]) and all(r["env_steps"] == 768 for r in other["runs"])
+
+
 @pytest.mark.parametrize("env_id", ["DoorMaze-v0", "Nope-v0"])
 def test_refuses_an_env_that_is_not_a_robot(tmp_path, env_id):
-    done = subprocess.run([sys.executable, SCRIPT, "--env-id", env_id], cwd=tmp_path, capture_output=True,
+    done = subprocess.run([sys.executable, SCRIPT, "--env-ids", env_id], cwd=tmp_path, capture_output=True,
                           text=True, timeout=120)
     assert done.returncode != 0 and "Traceback" not in done.stderr and env_id in done.stderr

@@ -1,4 +1,5 @@
-"""Tests of studies/navigation.py: its aggregation (Figure 4's 3 seeds x 3 evaluations) and a tiny study."""
+"""Tests of studies/navigation.py: its aggregation (per-seed values, intervals, probability of improvement,
+curves against env steps) and a tiny study."""
 
 import importlib.util
 import json
@@ -20,20 +21,40 @@ def fake_run(maze, algo, seed, sc, mi):
     return dict(maze=maze, algo=algo, seed=seed, state_coverage_repeats=sc, mutual_information_repeats=mi)
 
 
-def test_aggregate_pools_every_seed_and_evaluation_and_keeps_each_seed_mean():
-    """Figure 4's bars: mean +- std over seeds x the 3 evaluations per model; each seed's own mean kept."""
+def test_aggregate_takes_each_seeds_mean_then_an_interval_over_seeds_and_reST_s_probability_of_improvement():
+    """Issue 16: a seed's value is the mean of its 3 evaluations; over seeds the mean with a 95% bootstrap
+    interval; ReST's probability of improvement over each other algorithm is the share of seed pairs it wins."""
     runs = [fake_run("DoorMaze", "rest", 1, [0.5, 0.6, 0.7], [1.0, 1.0, 1.0]),
             fake_run("DoorMaze", "rest", 2, [0.9, 0.9, 0.9], [2.0, 2.0, 2.0]),
-            fake_run("DoorMaze", "diayn", 1, [0.2, 0.2, 0.2], [0.5, 0.5, 0.5])]
+            fake_run("DoorMaze", "diayn", 1, [0.2, 0.2, 0.2], [1.5, 1.5, 1.5]),
+            fake_run("DoorMaze", "diayn", 2, [0.7, 0.7, 0.7], [2.5, 2.5, 2.5])]
     table = navigation.aggregate(runs)
     sc = table["DoorMaze"]["rest"]["state_coverage"]
-    assert sc["n"] == 6
-    assert sc["mean"] == pytest.approx(np.mean([0.5, 0.6, 0.7, 0.9, 0.9, 0.9]))
-    assert sc["std"] == pytest.approx(np.std([0.5, 0.6, 0.7, 0.9, 0.9, 0.9]))
     assert sc["per_seed"] == {"1": pytest.approx(0.6), "2": pytest.approx(0.9)}
+    assert sc["mean"] == pytest.approx(0.75) and sc["ci95"][0] <= 0.75 <= sc["ci95"][1]
+    assert 0.6 - 1e-9 <= sc["ci95"][0] and sc["ci95"][1] <= 0.9 + 1e-9
     assert table["DoorMaze"]["rest"]["mutual_information"]["mean"] == pytest.approx(1.5)
-    assert table["DoorMaze"]["diayn"]["state_coverage"] == dict(mean=pytest.approx(0.2), std=pytest.approx(0.0),
-                                                                n=3, per_seed={"1": pytest.approx(0.2)})
+    diayn = table["DoorMaze"]["diayn"]
+    assert diayn["state_coverage"]["rest_improvement_probability"] == pytest.approx(3 / 4)  # 0.6 < 0.7 only
+    assert diayn["mutual_information"]["rest_improvement_probability"] == pytest.approx(1 / 4)  # 2.0 > 1.5 only
+    assert "rest_improvement_probability" not in sc
+
+
+def test_curves_give_every_evaluation_step_with_an_interval_over_seeds(tmp_path):
+    """Issue 16: SC and MI against env steps from each run's eval_history.jsonl, at the steps all seeds have."""
+    runs = []
+    for seed, values in ((1, [0.2, 0.4, 0.6]), (2, [0.4, 0.6])):
+        folder = tmp_path / str(seed)
+        folder.mkdir()
+        folder.joinpath("eval_history.jsonl").write_text("".join(json.dumps(dict(
+            env_steps=1000 * (k + 1), state_coverage_repeats=[v, v], mutual_information_repeats=[2 * v])) + "\n"
+            for k, v in enumerate(values)))
+        runs.append(dict(maze="DoorMaze", algo="rest", seed=seed, run_dir=str(folder)))
+    curve = navigation.curves(runs)["DoorMaze"]["rest"]
+    assert curve["env_steps"] == [1000, 2000]
+    assert [p["mean"] for p in curve["state_coverage"]] == pytest.approx([0.3, 0.5])
+    assert [p["per_seed"] for p in curve["mutual_information"]] == [pytest.approx([0.4, 0.8]),
+                                                                    pytest.approx([0.8, 1.2])]
 
 
 def test_right_room_share_counts_only_cells_right_of_the_door():
@@ -69,6 +90,8 @@ def test_run_one_reuses_only_finished_runs_and_records_the_rest_py_it_starts(tmp
     with open(os.path.join(directory, "eval.json"), "w") as f:
         json.dump(dict(env_steps=6400), f)
     finished = navigation.Args(total_timesteps=6400 + 100, skip_existing=True)  # a finished run reports 6400
+    with open(os.path.join(directory, "eval_history.jsonl"), "w") as f:
+        f.write(json.dumps(dict(env_steps=6400)) + "\n")  # a run of an older rest.py without it: run again
     assert navigation.run_one("DoorMaze", "diayn-i", 1, finished) == (dict(env_steps=6400), True)
     assert launched == []
     longer = navigation.Args(total_timesteps=9600, skip_existing=True)
@@ -92,11 +115,12 @@ def test_tiny_study_writes_every_output(tmp_path):
         report = json.load(f)
     assert [(r["algo"], r["env_steps"]) for r in report["runs"]] == [("rest", 38400), ("diayn", 38400)]
     assert all(len(r["state_coverage_repeats"]) == 3 for r in report["runs"])
-    assert report["aggregates"]["DoorMaze"]["rest"]["state_coverage"]["n"] == 3
+    assert report["aggregates"]["DoorMaze"]["rest"]["state_coverage"]["per_seed"].keys() == {"1"}
+    assert report["curves"]["DoorMaze"]["rest"]["env_steps"][-1] == 38400
     assert report["rest_py_versions"] == [navigation.rest_version()]
     for key in ("diayn_training", "diayn_converged", "rest_converged"):
         assert 0.0 <= report["exploration_degradation"][key]["1"]["cells_50"] <= 1.0
-    for name in ("navigation.png", "DoorMaze.png", "exploration_degradation.png"):
+    for name in ("navigation.png", "navigation_curves.png", "DoorMaze.png", "exploration_degradation.png"):
         assert (tmp_path / "results" / name).stat().st_size > 0
     assert "DIAYN" in result.stdout and "wall time" in result.stdout
 
@@ -113,7 +137,7 @@ def test_a_maze_file_joins_the_study_under_its_own_name(tmp_path, monkeypatch):
     with open(tmp_path / "results" / "navigation.json") as f:
         report = json.load(f)
     assert [(r["maze"], r["algo"], r["env_steps"]) for r in report["runs"]] == [("LMaze", "rest", 38400)]
-    assert report["aggregates"]["LMaze"]["rest"]["state_coverage"]["n"] == 3
+    assert report["aggregates"]["LMaze"]["rest"]["state_coverage"]["per_seed"].keys() == {"1"}
     assert (tmp_path / "results" / "LMaze.png").stat().st_size > 0
     maze_file.write_text(json.dumps({"name": "LMaze", "walls": [], "start": [0.25, 0.25]}))
     with pytest.raises(SystemExit) as exit_status:

@@ -25,7 +25,7 @@ ROOT = Path(__file__).resolve().parents[1]
 RAY = str(Path(sys.executable).parent / "ray")
 HEAD, WORKER = "127.0.0.2", "127.0.0.3"
 NAVIGATION = ["--mazes", "DoorMaze", "--algos", "rest", "diayn", "--seeds", "1", "--total-timesteps", "38400"]
-LOCOMOTION = ["--algos", "rest", "--total-timesteps", "640", "--rest-args=--num-skills 2 --num-envs 1 --num-steps 128 "
+LOCOMOTION = ["--env-ids", "Hopper-v4", "--algos", "rest", "--seeds", "1", "--total-timesteps", "640", "--rest-args=--num-skills 2 --num-envs 1 --num-steps 128 "
               "--num-minibatches 4 --update-epochs 2 --model-steps 3 --epochs-per-skill 1"]
 
 
@@ -136,9 +136,10 @@ def test_a_locomotion_study_on_ray_writes_what_the_local_study_writes(cluster, t
     assert (tmp_path / "ray" / "results" / "checkpoints" / "Hopper-v4__rest" / "checkpoint.pt").stat().st_size > 0
     summaries = []
     for where in ("local", "ray"):
-        with open(tmp_path / where / "results" / "locomotion_hopper_v4.json") as f:
-            summaries.append({algo: {k: v for k, v in run.items() if k != "seconds"}
-                              for algo, run in json.load(f)["runs"].items()})
+        with open(tmp_path / where / "results" / "locomotion.json") as f:
+            report = json.load(f)
+        summaries.append((report["summary"], [{k: v for k, v in run.items() if k != "seconds"}
+                                              for run in report["runs"]]))
     assert summaries[0] == summaries[1]
 
 

@@ -6,7 +6,6 @@ import os
 import subprocess
 import sys
 
-import gymnasium as gym
 import numpy as np
 import pytest
 import torch
@@ -14,6 +13,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import rest
+import runs
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
@@ -184,7 +184,7 @@ def test_every_skill_starts_as_a_copy_of_one_policy_and_one_rnd_pair(tmp_path):
     """Algorithm 1's initialisation: pi_i = pi and (f^_i, f_i) = (f^, f) for every i."""
     args = rest.resolve_args(small_args(tmp_path))
     envs = rest.make_envs(args, 2)
-    views = rest.Views("maze", envs.single_observation_space)
+    views = rest.Views("DoorMaze-v0", envs.single_observation_space)
     training = rest.new_training_state(args, views, envs.single_action_space, "cpu")
     for group in (training.skills, training.models):
         first = group[0].state_dict()
@@ -231,6 +231,44 @@ def test_killed_run_resumes_to_the_same_metrics(tmp_path, monkeypatch):
     monkeypatch.setattr(rest, "save_checkpoint", original_save)
     resumed = rest.main(rest.Args(resume=run_dir(killed)))
     assert resumed == expected
+    assert read_history(killed) == read_history(whole)
+
+
+def read_history(args):
+    with open(os.path.join(run_dir(args), "eval_history.jsonl")) as f:
+        return [json.loads(line) for line in f]
+
+
+def test_eval_history_keeps_every_evaluation_in_order_the_last_is_eval_json(tmp_path):
+    """Issue 16: coverage against env steps; one line per evaluation of training, the last one eval.json's."""
+    args = small_args(tmp_path)
+    result = rest.main(args)
+    history = read_history(args)
+    steps = [line["env_steps"] for line in history]
+    assert len(history) == 2 and steps == sorted(set(steps))  # after round 0, and where the budget ends in round 1
+    assert history[-1] == result == read_eval(args)
+    assert all(0 < line["state_coverage"] <= 1 for line in history)
+
+
+def test_run_killed_while_evaluating_evaluates_again_on_resume(tmp_path, monkeypatch):
+    """A kill during an evaluation loses only the work since the last checkpoint: the resumed run's history of
+    evaluations is the uninterrupted run's, each evaluation once."""
+    whole = small_args(tmp_path, run_name="whole")
+    rest.main(whole)
+    killed = small_args(tmp_path, run_name="killed")
+    original = rest.evaluate
+
+    def evaluate_then_die(*a, **k):
+        original(*a, **k)  # eval.json and the history line are written, the checkpoint after them is not
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(rest, "evaluate", evaluate_then_die)
+    with pytest.raises(KeyboardInterrupt):
+        rest.main(killed)
+    assert len(read_history(killed)) == 1
+    monkeypatch.setattr(rest, "evaluate", original)
+    rest.main(rest.Args(resume=run_dir(killed)))
+    assert read_history(killed) == read_history(whole)
 
 
 def test_eval_of_a_checkpoint_reproduces_eval_json(tmp_path):
@@ -299,7 +337,7 @@ def test_help_documents_the_paper_flags():
     help_text = " ".join(result.stdout.replace("│", " ").split())
     for name, value in rest.PRESETS["maze"].items():  # each per-family default, from PRESETS
         families = ", ".join(f"{family} {preset[name]}" for family, preset in rest.PRESETS.items())
-        assert f"{rest.flag(name)} " in help_text and f"(default: {families})" in help_text, name
+        assert f"{runs.flag(name)} " in help_text and f"(default: {families})" in help_text, name
 
 
 # ----------------------------------------------------------------------------- baselines
@@ -479,7 +517,7 @@ def test_act_gives_every_env_its_own_skill_s_action_log_prob_and_value(env_id, s
     algo = "rest" if skill_nets == "independent" else "diayn"
     args = rest.resolve_args(rest.Args(env_id=env_id, algo=algo, skill_nets=skill_nets, schedule=schedule))
     envs = rest.make_envs(args, 2)
-    views = rest.Views(rest.env_family(env_id), envs.single_observation_space)
+    views = rest.Views(env_id, envs.single_observation_space)
     training = rest.new_training_state(args, views, envs.single_action_space, "cpu")
     for skill in training.skills:  # different networks and normalisers
         for p in skill.parameters():
@@ -523,7 +561,7 @@ def test_log_prob_entropy_is_torch_distributions_log_prob_and_entropy(env_id):
     torch.manual_seed(0)
     args = rest.resolve_args(rest.Args(env_id=env_id))
     envs = rest.make_envs(args, 1)
-    views = rest.Views(rest.env_family(env_id), envs.single_observation_space)
+    views = rest.Views(env_id, envs.single_observation_space)
     skill = rest.new_training_state(args, views, envs.single_action_space, "cpu").skills[0]
     with torch.no_grad():
         if not skill.discrete:  # a log std other than the initial 0
@@ -554,7 +592,7 @@ def test_envs_autoreset_on_the_same_step_and_rollouts_keep_the_real_last_observa
     args = rest.resolve_args(rest.Args(env_id=env_id))
     envs = rest.make_envs(args, 3)
     assert envs.metadata["autoreset_mode"] == AutoresetMode.SAME_STEP
-    views = rest.Views(rest.env_family(env_id), envs.single_observation_space)
+    views = rest.Views(env_id, envs.single_observation_space)
     first = views.encode(envs.reset(seed=7)[0])
     envs.action_space.seed(0)
     ends = 0

@@ -19,6 +19,7 @@ import pytest
 import torch
 
 import rest
+import runs
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 PNG_START, PNG_END = b"\x89PNG\r\n\x1a\n", b"IEND\xaeB`\x82"
@@ -113,7 +114,7 @@ def copy_of(trained, tmp_path, name="run"):
 # ----------------------------------------------------------------------------- values
 def out_of_range(flag, value):
     """A single bad value: the line names the flag, the value and its range."""
-    return [flag, value], [flag, f"got {value}"], rest.RANGES[flag[2:].replace("-", "_")][:2]
+    return [flag, value], [flag, f"got {value}"], runs.RANGES[flag[2:].replace("-", "_")][:2]
 
 
 REFUSED = [out_of_range(flag, value) for flag, value in [
@@ -125,9 +126,9 @@ REFUSED = [out_of_range(flag, value) for flag, value in [
     ("--max-grad-norm", "-1"), ("--seed", "4294967296"),
     ("--num-envs", "1000000000"), ("--hidden", "1000000000"), ("--num-skills", "1000000"), ("--bins", "10000"),
     ("--eval-rollouts", "1000000000"), ("--threads", "1000000")]] + [
-    (["--num-skills", "1000", "--hidden", "4096"], ["--num-skills 1000", "--hidden 4096", str(rest.MAX_WEIGHTS)], None),
+    (["--num-skills", "1000", "--hidden", "4096"], ["--num-skills 1000", "--hidden 4096", str(runs.MAX_WEIGHTS)], None),
     (["--num-envs", "4096", "--num-steps", "100000"], ["--num-envs", "--num-steps", "409600000",
-                                                       str(rest.MAX_ROLLOUT)], None)]
+                                                       str(runs.MAX_ROLLOUT)], None)]
 
 
 @pytest.fixture(scope="module")
@@ -170,7 +171,7 @@ def test_largest_numpy_seed_is_accepted():
 def assert_last_good_state(folder, round, skill):
     """The checkpoint left behind loads, holds only finite numbers and is the one saved before the
     divergence; eval.json, if any, is strict JSON."""
-    _, payload = rest.load_checkpoint(str(folder))
+    _, payload = runs.load_checkpoint(str(folder), rest.Args, rest.PROGRESS)
     assert (payload["progress"]["round"], payload["progress"]["skill"]) == (round, skill)
     assert all(torch.isfinite(t).all() for module in payload["modules"] for t in module.values()
                if t.is_floating_point())
@@ -256,7 +257,7 @@ def test_overwrite_deletes_the_old_run_and_trains_anew(tmp_path, trained):
     with open(folder / "eval.json") as f:
         assert strict_json(f.read()) == result != trained[1]
     assert result["env_steps"] == args.total_timesteps
-    _, payload = rest.load_checkpoint(str(folder))
+    _, payload = runs.load_checkpoint(str(folder), rest.Args, rest.PROGRESS)
     assert payload["args"]["seed"] == 2
 
 
@@ -301,7 +302,7 @@ def test_flags_the_saved_run_overrides_are_refused_naming_them(trained, capsys, 
     line naming it, before anything is written."""
     before = os.stat(os.path.join(trained[0], "checkpoint.pt")).st_mtime_ns, sorted(os.listdir(trained[0]))
     line = refused(capsys, rest.main, rest.Args(**{command: trained[0], name: value}))
-    assert f"{rest.flag(name)} {value}" in line
+    assert f"{runs.flag(name)} {value}" in line
     assert (os.stat(os.path.join(trained[0], "checkpoint.pt")).st_mtime_ns, sorted(os.listdir(trained[0]))) == before
 
 
@@ -353,13 +354,14 @@ def test_kill_in_the_initial_rnd_phase_resumes_to_the_uninterrupted_eval_json(tm
     with pytest.raises(KeyboardInterrupt):
         rest.main(args)
     monkeypatch.setattr(rest, "fit_reward_models", original)
-    _, payload = rest.load_checkpoint(str(tmp_path / "run"))
+    _, payload = runs.load_checkpoint(str(tmp_path / "run"), rest.Args, rest.PROGRESS)
     assert payload["progress"]["initialised"] is False and payload["progress"]["global_step"] == 0
     assert rest.main(rest.Args(resume=str(tmp_path / "run"))) == trained[1]  # same args as the shared run
 
 
 def assert_whole_files(folder, num_skills):
-    """What a reader finds in a run folder is whole: eval.json strict JSON, skills.png a complete PNG,
+    """What a reader finds in a run folder is whole: eval.json strict JSON, eval_history.jsonl whole lines in
+    order, skills.png a complete PNG,
     training_visitation.npy a full array, checkpoint.pt readable; anything else half-written is a *.tmp."""
     names = set(os.listdir(folder))
     if "eval.json" in names:
@@ -371,8 +373,12 @@ def assert_whole_files(folder, num_skills):
     if "training_visitation.npy" in names:
         assert np.load(folder / "training_visitation.npy").shape == (num_skills, rest.VISITATION_BINS,
                                                                      rest.VISITATION_BINS)
-    _, payload = rest.load_checkpoint(str(folder))
-    known = {"checkpoint.pt", "eval.json", "skills.png", "training_visitation.npy"}
+    if "eval_history.jsonl" in names:
+        text = (folder / "eval_history.jsonl").read_text()
+        steps = [strict_json(line)["env_steps"] for line in text.splitlines()]
+        assert text.endswith("\n") and steps == sorted(set(steps))
+    _, payload = runs.load_checkpoint(str(folder), rest.Args, rest.PROGRESS)
+    known = {"checkpoint.pt", "eval.json", "eval_history.jsonl", "skills.png", "training_visitation.npy"}
     assert all(name in known or name.endswith(".tmp") or name.startswith("events.out.tfevents") for name in names)
     return payload["progress"]["global_step"], {name for name in names if name.endswith(".tmp")}
 

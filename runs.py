@@ -1,0 +1,165 @@
+"""Run folders and the guard rails of rest.py's command line: a run folder locked by the process that uses it,
+files written atomically, and the check that --resume / --eval are not given values they would ignore.
+rest.py imports this; nothing here is part of the algorithm."""
+
+import dataclasses
+import math
+import fcntl
+import os
+import shutil
+import sys
+
+import torch
+
+
+def fail(message):
+    """One clear line and exit status 2, as for any bad command-line value."""
+    print(f"rest.py: error: {message}", file=sys.stderr)
+    sys.exit(2)
+
+
+def flag(name):
+    return "--" + name.replace("_", "-")
+
+
+# The valid range of every number, checked before anything runs: (low, high, whether low itself is
+# allowed). The sizes' upper bounds are generous: they refuse a typo (a few zeros too many) before
+# it becomes an out-of-memory error or a hang; NaN and infinity are outside every range.
+RANGES = dict(
+    alpha=(0, 1e6, False), rnd_frequency=(0, 1e4, False), learning_rate=(0, 1, False),
+    model_learning_rate=(0, 1, False), actor_init_std=(0, 1e3, False), gamma=(0, 1, True),
+    gae_lambda=(0, 1, True), clip_coef=(0, 10, False), ent_coef=(0, 1e3, True), vf_coef=(0, 1e3, True),
+    max_grad_norm=(0, 1e6, False),
+    seed=(0, 2**32 - 1, True), num_skills=(2, 1000, True), epochs_per_skill=(1, 10**6, True),
+    total_timesteps=(1, 10**12, True), num_envs=(1, 4096, True), num_steps=(1, 10**6, True),
+    num_minibatches=(1, 10**6, True), update_epochs=(1, 10**4, True), model_steps=(1, 10**5, True),
+    hidden=(1, 4096, True), model_hidden=(1, 4096, True), rnd_output_dim=(1, 4096, True),
+    eval_every_rounds=(1, 10**9, True), eval_rollouts=(1, 1000, True), eval_repeats=(1, 100, True),
+    bins=(1, 200, True), threads=(1, os.cpu_count() or 1, True), init_skill=(0, 999, True))
+MAX_ROLLOUT = 2**22  # samples in one rollout (num_envs x num_steps)
+MAX_WEIGHTS = 2**28  # weights of the N skills' networks, and of their N RND predictors
+
+
+def check_values(args):
+    """Refuse, with one line naming it, a number outside RANGES, a rollout or networks too large, a budget too small."""
+    for key, (low, high, low_allowed) in RANGES.items():
+        value = getattr(args, key)
+        if not ((low <= value if low_allowed else low < value) and value <= high or key == "num_skills"
+                and args.algo == "ppo"):
+            fail(f"{flag(key)} must be in {'[' if low_allowed else '('}{low}, {high}], got {value}")
+    batch = args.num_envs * args.num_steps
+    if not args.num_minibatches <= batch <= MAX_ROLLOUT:
+        fail(f"--num-envs x --num-steps is {batch} samples per rollout; it must be at most {MAX_ROLLOUT} and "
+             f"at least --num-minibatches {args.num_minibatches}")
+    for key in ("hidden", "model_hidden"):
+        if args.num_skills * getattr(args, key) ** 2 > MAX_WEIGHTS:
+            fail(f"--num-skills {args.num_skills} x {flag(key)} {getattr(args, key)} squared is more than "
+                 f"{MAX_WEIGHTS} network weights")
+    if args.total_timesteps < (args.num_skills + 1) * batch:
+        fail(f"--total-timesteps {args.total_timesteps} is below one rollout per skill plus one "
+             f"PPO iteration: {(args.num_skills + 1) * batch}")
+
+
+def check_finite(stats, trained, where, run_dir):
+    """Stop at a non-finite loss, or parameter of a network that just trained, before it acts again or reaches a
+    checkpoint: the last good checkpoint is kept."""
+    diverged = [key for key, value in stats.items() if not math.isfinite(value) and key != "episodic_return"]
+    if not all(torch.isfinite(p).all() for module in trained for p in module.parameters()):
+        diverged.append("a parameter")
+    if diverged:
+        fail(f"training diverged in {where}: {', '.join(diverged)} is not finite; "
+             f"{os.path.join(run_dir, 'checkpoint.pt')!r} keeps the last good state (try smaller learning rates)")
+
+
+def write_atomically(path, write):
+    """write(file) into a temporary file, then rename it: a kill mid-write never leaves a partial file."""
+    with open(path + ".tmp", "wb") as f:
+        write(f)
+    os.replace(path + ".tmp", path)
+
+
+def run_folder(runs_dir, run_name):
+    if os.path.isabs(run_name) or {"", ".", ".."} & set(run_name.replace("\\", "/").split("/")):
+        fail(f"--run-name must name a folder under --runs-dir (not empty, no '.' or '..', not absolute), "
+             f"got {run_name!r}")
+    return os.path.join(runs_dir, run_name)
+
+
+def open_run_folder(run_dir, new_run, overwrite):
+    """Create (or open) the run folder and lock it for this process: the lock goes with the process,
+    however it ends. A new run refuses a folder that holds a run unless told to overwrite it."""
+    try:
+        os.makedirs(run_dir, exist_ok=True)
+        if not os.access(run_dir, os.W_OK):
+            raise PermissionError(13, "it is read-only")
+        lock = os.open(run_dir, os.O_RDONLY)
+    except OSError as error:
+        fail(f"cannot write the run folder {run_dir!r} ({error.strerror or type(error).__name__})")
+    try:
+        fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        os.close(lock)
+        fail(f"{run_dir!r} is in use by another rest.py process; wait for it, or pick another --run-name")
+    if new_run and any(os.path.exists(os.path.join(run_dir, name)) for name in ("checkpoint.pt", "eval.json")):
+        if not overwrite:
+            os.close(lock)
+            fail(f"{run_dir!r} already holds a run: --resume {run_dir} to continue it, or give a new --run-name, "
+                 "or --overwrite to replace it")
+        for name in os.listdir(run_dir):
+            path = os.path.join(run_dir, name)
+            shutil.rmtree(path) if os.path.isdir(path) else os.remove(path)
+    return lock
+
+
+# Flags that change nothing of a saved run, only what this command does with it; with --eval, the
+# evaluation's own settings may change too (eval.json then records them).
+COMMAND_FLAGS = ("eval", "resume", "cuda", "threads", "capture_video")
+EVALUATION_FLAGS = ("eval_rollouts", "eval_repeats", "bins")
+
+
+def typed_flags(argv, names):
+    """The fields among `names` that a command line names (--flag-name VALUE, --flag-name=VALUE, --no-flag-name)."""
+    typed = {word[2:].split("=")[0].replace("-", "_") for word in argv if word.startswith("--")}
+    return {name if name in names else name.removeprefix("no_") for name in typed}
+
+
+def saved_run(args, given, progress):
+    """--resume / --eval: the saved run's Args with this command's own flags, its checkpoint, and the evaluation
+    settings that --eval changes. Any other flag given here (`given`: the fields named on the command line; None:
+    those that differ from the defaults) would be silently ignored, so it is refused."""
+    if args.eval and args.resume:
+        fail("--eval and --resume are two different commands; give one")
+    run_dir = args.eval or args.resume
+    saved, payload = load_checkpoint(run_dir, type(args), progress)
+    if args.resume and not payload["optimizers"]:
+        fail(f"{run_dir!r} holds an evaluation-only checkpoint (no optimiser state): --eval it, or train anew")
+    defaults, allowed = type(args)(), COMMAND_FLAGS + (EVALUATION_FLAGS if args.eval else ())
+    if given is None:
+        given = {f.name for f in dataclasses.fields(args) if getattr(args, f.name) != getattr(defaults, f.name)}
+    ignored = [f"{flag(name)} {getattr(args, name)}" for name in sorted(set(given) - set(allowed))]
+    if ignored:
+        fail(f"{'--eval' if args.eval else '--resume'} takes every value from the saved run; "
+             f"not used: {', '.join(ignored)}")
+    overrides = {key: getattr(args, key) for key in sorted(set(given) & set(allowed) - set(COMMAND_FLAGS))
+                 if getattr(args, key) != getattr(saved, key)}
+    args = dataclasses.replace(saved, **{key: getattr(args, key) for key in COMMAND_FLAGS}, **overrides)
+    return args, payload, overrides
+
+
+def load_checkpoint(run_dir, make_args, progress):
+    """(the run's Args, the checkpoint's contents); one line naming the problem if it cannot be read."""
+    path = os.path.join(run_dir, "checkpoint.pt")
+    if not os.path.isfile(path):
+        fail(f"no checkpoint at {path!r}" + (" (the run ended before its first checkpoint: start it again "
+                                             "with --overwrite)" if os.path.isdir(run_dir) else ""))
+    try:
+        payload = torch.load(path, map_location="cpu", weights_only=False)
+        args = make_args(**payload["args"])
+        missing = [key for key in ("modules", "optimizers", "progress", "rng") if key not in payload]
+        missing += [f"{part}.{key}" for part, keys in (("progress", progress), ("rng", ("torch", "numpy", "python")))
+                    for key in keys if key not in payload.get(part, {})]
+    except Exception as error:  # a file that is not ours, or from an incompatible version
+        fail(f"{path!r} is not a rest.py checkpoint this version can read ({type(error).__name__})")
+    if missing:
+        fail(f"{path!r} is incomplete: it has no {', '.join(missing)}")
+    return args, payload
