@@ -21,6 +21,7 @@ import shlex
 import shutil
 import subprocess
 import sys
+import threading
 import time
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
@@ -68,22 +69,90 @@ class Args:
     """CPUs each run's Ray task asks for (and its torch threads); a run with --cuda in --rest-args asks for a GPU"""
 
 
+RESULTS = os.path.join("results", "locomotion.json")
+METRICS = ("env_steps", "x_coverage", "forward", "backward", "in_place", "max_abs_x", "final_x", "episodic_return")
+results_lock = threading.Lock()  # the runs finishing in parallel threads each add their entry to RESULTS
+
+
 def run_dir(env_id, algo, seed):
     return os.path.join("runs", "locomotion", env_id, algo, str(seed))
 
 
+def saved_entries():
+    """The runs recorded in results/locomotion.json so far (each written as soon as it finished)."""
+    if not os.path.isfile(RESULTS):
+        return []
+    with open(RESULTS) as f:
+        return json.load(f)["runs"]
+
+
 def finished_run(spec, args):
-    """With --skip-existing, the eval.json of a run that finished with this budget and these flags; else None."""
-    directory = run_dir(*spec)
-    path = os.path.join(directory, "finished.json")
-    if not args.skip_existing or not os.path.isfile(path):
+    """With --skip-existing, a run that finished with this budget and these flags: its entry in RESULTS (the first
+    seed's only where its checkpoint is in results/checkpoints), or its run folder's finished.json and eval.json;
+    else None."""
+    if not args.skip_existing:
+        return None
+    for entry in saved_entries():
+        if (entry["env_id"], entry["algo"], entry["seed"]) == spec and (
+                entry["total_timesteps"], entry["rest_args"]) == (args.total_timesteps, args.rest_args) and (
+                spec[2] != args.seeds[0] or shipped_matches(entry)):
+            return entry
+    path = os.path.join(run_dir(*spec), "finished.json")
+    if not os.path.isfile(path):
         return None
     with open(path) as f:
         finished = json.load(f)
-    if finished["total_timesteps"] != args.total_timesteps or finished["rest_args"] != args.rest_args:
+    if (finished["total_timesteps"], finished["rest_args"]) != (args.total_timesteps, args.rest_args):
         return None
-    with open(os.path.join(directory, "eval.json")) as f:
-        return json.load(f)
+    with open(os.path.join(run_dir(*spec), "eval.json")) as f:
+        return entry_of(spec, json.load(f), finished)
+
+
+def shipped_matches(entry):
+    """Whether results/checkpoints holds this run (its eval.json has the entry's numbers): the first seed's entry is
+    reused only with its checkpoint, which Figure 6 and the notebooks load."""
+    path = os.path.join(checkpoint_dir(entry["env_id"], entry["algo"]), "eval.json")
+    if not os.path.isfile(path):
+        return False
+    with open(path) as f:
+        shipped = json.load(f)
+    return all(shipped.get(key) == entry[key] for key in METRICS)
+
+
+def entry_of(spec, result, finished):
+    """A run's line in RESULTS: what ran (budget, flags, rest.py's blob id, seconds) and its evaluation."""
+    return dict(env_id=spec[0], algo=spec[1], seed=spec[2], **finished,
+                **{key: result[key] for key in METRICS + (("xy_coverage",) if "xy_coverage" in result else ())})
+
+
+def record(entry, args, first_seed):
+    """Add a finished run to RESULTS at once (a killed study keeps it), its summary recomputed; the first seed's
+    run also goes to results/checkpoints for evaluation."""
+    spec = (entry["env_id"], entry["algo"], entry["seed"])
+    if entry["seed"] == first_seed and os.path.isfile(os.path.join(run_dir(*spec), "checkpoint.pt")):
+        export_for_evaluation(run_dir(*spec), checkpoint_dir(*spec[:2]))
+    with results_lock:
+        runs = [e for e in saved_entries() if (e["env_id"], e["algo"], e["seed"]) != spec] + [entry]
+        write_report(runs, args)
+
+
+def checkpoint_dir(env_id, algo):
+    return os.path.join("results", "checkpoints", f"{env_id}__{algo}")
+
+
+def write_report(runs, args, **extra):
+    runs = sorted(runs, key=lambda e: (e["seed"], e["env_id"], ("rest", "diayn", "dads").index(e["algo"])))
+    report = dict(command=" ".join(["python", "studies/locomotion.py", *sys.argv[1:]]),
+                  rest_py_versions=sorted({e["rest_py"] for e in runs}),
+                  metrics="x_coverage: distinct 1 m cells of floor(x) over 3 evaluation rollouts of every skill "
+                          "(xy_coverage: of (floor(x), floor(y))); forward / backward / in place: a skill's mean "
+                          "final x > 0.5 m, < -0.5 m, between; intervals: 95% percentile bootstrap over seeds",
+                  summary=summarise(runs), **extra, runs=runs)
+    os.makedirs("results", exist_ok=True)
+    with open(RESULTS + ".tmp", "w") as f:
+        json.dump(report, f, indent=1)
+    os.replace(RESULTS + ".tmp", RESULTS)
+    return report
 
 
 def start_afresh(spec, args):
@@ -98,23 +167,28 @@ def start_afresh(spec, args):
 
 
 def ended(spec, code, args, seconds):
-    """The run's eval.json (and finished.json recording how it ran), or None if it failed, its log's end printed."""
+    """The run's entry (and finished.json recording how it ran, in its folder), or None if it failed, its log's end
+    printed."""
     directory = run_dir(*spec)
     if code != 0:
         with open(os.path.join(directory, "stdout.log")) as log:
             print(f"FAILED {' '.join(map(str, spec))} (exit {code}):\n{log.read()[-3000:]}", flush=True)
         return None
+    finished = dict(total_timesteps=args.total_timesteps, rest_args=args.rest_args, seconds=seconds,
+                    rest_py=rest_version())
     with open(os.path.join(directory, "finished.json"), "w") as f:
-        json.dump(dict(total_timesteps=args.total_timesteps, rest_args=args.rest_args, seconds=seconds,
-                       rest_py=rest_version()), f)
+        json.dump(finished, f)
     with open(os.path.join(directory, "eval.json")) as f:
-        return json.load(f)
+        entry = entry_of(spec, json.load(f), finished)
+    record(entry, args, args.seeds[0])
+    return entry
 
 
 def run_one(spec, args):
-    """(eval.json or None if the run failed, whether a finished run was reused)."""
+    """(the run's entry or None if it failed, whether a finished run was reused)."""
     result = finished_run(spec, args)
     if result is not None:
+        record(result, args, args.seeds[0])  # a run found in its folder only: into RESULTS now
         return result, True
     command, start = start_afresh(spec, args), time.time()
     with open(os.path.join(run_dir(*spec), "stdout.log"), "w") as log:
@@ -125,8 +199,11 @@ def run_one(spec, args):
 
 def run_on_ray(jobs, args):
     """--ray-address: every run not reused is a Ray task (studies/cluster.py), its files written back into its
-    run folder. Returns (eval.json or None, reused) per job, as run_one does; a run Ray lost is None."""
+    run folder. Returns (entry or None, reused) per job, as run_one does; a run Ray lost is None."""
     results = [(finished_run(spec, args), True) for spec in jobs]
+    for entry, _ in results:
+        if entry is not None:
+            record(entry, args, args.seeds[0])
     fresh = [k for k, (result, _) in enumerate(results) if result is None]
     runs = []
     for k in fresh:
@@ -169,12 +246,12 @@ def export_for_evaluation(directory, target):
     shutil.copy(os.path.join(directory, "eval.json"), os.path.join(target, "eval.json"))
 
 
-def summarise(runs, env_ids, algos):
+def summarise(runs):
     """Per robot and algorithm: x_coverage (and xy_coverage), the mean max |x| and the mean gym return, each as
     per-seed values with the mean and its 95% bootstrap interval; the forward / backward / in-place counts summed."""
     table = {}
-    for env_id in env_ids:
-        for algo in algos:
+    for env_id in dict.fromkeys(r["env_id"] for r in runs):
+        for algo in ("rest", "diayn", "dads"):
             here = [r for r in runs if r["env_id"] == env_id and r["algo"] == algo]
             if not here:
                 continue
@@ -239,42 +316,29 @@ def main(args):
     else:
         results = run_on_ray(jobs, args)
     runs, failed = [], []
-    for spec, (result, reused) in zip(jobs, results):
-        if result is None:
+    for spec, (entry, reused) in zip(jobs, results):
+        if entry is None:
             failed.append(dict(zip(("env_id", "algo", "seed"), spec)))
-            continue
-        with open(os.path.join(run_dir(*spec), "finished.json")) as f:
-            finished = json.load(f)
-        runs.append(dict(env_id=spec[0], algo=spec[1], seed=spec[2], run_dir=run_dir(*spec), reused=reused,
-                         rest_py=finished["rest_py"], seconds=finished["seconds"],
-                         **{key: result[key] for key in ("env_steps", "x_coverage", "forward", "backward", "in_place",
-                                                         "max_abs_x", "final_x", "episodic_return") + (
-                             ("xy_coverage",) if "xy_coverage" in result else ())}))
-    table = summarise(runs, args.env_ids, args.algos)
-    os.makedirs("results", exist_ok=True)
+        else:
+            runs.append(dict(entry, reused=reused))
     first = args.seeds[0]
-    firsts = {(r["env_id"], r["algo"]): r for r in runs if r["seed"] == first}
-    if firsts:
-        plot_figure6({key: trajectories(r["run_dir"]) for key, r in firsts.items()}, args.env_ids, args.algos, first,
+    shipped = {(r["env_id"], r["algo"]): checkpoint_dir(r["env_id"], r["algo"]) for r in runs if r["seed"] == first}
+    shipped = {key: folder for key, folder in shipped.items() if os.path.isfile(os.path.join(folder, "checkpoint.pt"))}
+    if shipped:
+        plot_figure6({key: trajectories(folder) for key, folder in shipped.items()}, args.env_ids, args.algos, first,
                      "results/figure6.png")
-    for (env_id, algo), r in firsts.items():
-        export_for_evaluation(r["run_dir"], os.path.join("results", "checkpoints", f"{env_id}__{algo}"))
-    versions = sorted({r["rest_py"] for r in runs})
-    report = dict(command=" ".join(["python", "studies/locomotion.py", *sys.argv[1:]]),
-                  total_timesteps=args.total_timesteps, seeds=list(args.seeds), rest_args=args.rest_args,
-                  rest_py_versions=versions,
-                  metrics="x_coverage: distinct 1 m cells of floor(x) over 3 evaluation rollouts of every skill "
-                          "(xy_coverage: of (floor(x), floor(y))); forward / backward / in place: a skill's mean "
-                          "final x > 0.5 m, < -0.5 m, between; intervals: 95% percentile bootstrap over seeds",
-                  wall_seconds=time.time() - start, summary=table, runs=runs, failed=failed)
-    with open("results/locomotion.json", "w") as f:
-        json.dump(report, f, indent=1)
+    with results_lock:  # every run recorded so far, these and any of other robots or seeds
+        others = [e for e in saved_entries() if (e["env_id"], e["algo"], e["seed"]) not in set(jobs)]
+        report = write_report(others + [{k: v for k, v in r.items() if k != "reused"} for r in runs], args,
+                              wall_seconds=time.time() - start, failed=failed)
+    table, versions = report["summary"], report["rest_py_versions"]
     print(f"\n{'robot':<16}{'algorithm':<10}{'x coverage (cells)':>26}{'mean max |x| (m)':>26}  fwd/back/in place")
     for env_id, per_algo in table.items():
         for algo, cell in per_algo.items():
             cov, far = cell["x_coverage"], cell["mean_max_abs_x"]
             print(f"{env_id:<16}{rest_label(algo):<10}{cov['mean']:>8.1f} "
-                  f"[{cov['ci95'][0]:5.1f}, {cov['ci95'][1]:5.1f}]{far['mean']:>14.2f} [{far['ci95'][0]:5.2f}, {far['ci95'][1]:5.2f}]"
+                  f"[{cov['ci95'][0]:5.1f}, {cov['ci95'][1]:5.1f}]{far['mean']:>14.2f} "
+                  f"[{far['ci95'][0]:5.2f}, {far['ci95'][1]:5.2f}]"
                   f"  {cell['forward']}/{cell['backward']}/{cell['in_place']}")
     if len(versions) > 1:
         print(f"warning: the runs were trained by {len(versions)} versions of rest.py: {versions}", file=sys.stderr)

@@ -3,6 +3,7 @@ evaluation-only checkpoints, and --skip-existing."""
 
 import json
 import os
+import shutil
 import subprocess
 import sys
 
@@ -12,7 +13,7 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 SCRIPT = os.path.join(ROOT, "studies", "locomotion.py")
 TINY = ["--rest-args=--num-skills 2 --num-envs 1 --num-steps 128 --num-minibatches 4 --update-epochs 2 "
         "--model-steps 3 --epochs-per-skill 1"]
-RUNS = ["--env-ids", "Hopper-v4", "--algos", "rest", "diayn", *TINY]
+RUNS = ["--env-ids", "Hopper-v4", "--algos", "rest", "diayn", *TINY]  # RUNS[:3]: up to --algos
 STUDY = [*RUNS, "--seeds", "1", "2", "--total-timesteps", "640"]
 
 
@@ -48,14 +49,23 @@ def test_study_writes_intervals_figure_6_and_checkpoints_that_evaluate_to_the_sa
     assert refused.returncode == 2 and "evaluation-only" in refused.stderr and "Traceback" not in refused.stderr
 
 
-def test_skip_existing_reuses_finished_runs_and_reruns_a_killed_or_other_budget_run(tmp_path):
-    first, _ = study(tmp_path, *RUNS, "--seeds", "1", "--total-timesteps", "640")  # seed 1 only (a killed study)
-    os.remove(tmp_path / "runs" / "locomotion" / "Hopper-v4" / "diayn" / "1" / "finished.json")  # killed mid-run
+def test_skip_existing_reuses_finished_runs_from_the_results_file_and_reruns_the_others(tmp_path):
+    """A killed study keeps each finished run in results/locomotion.json (written as soon as it finished): with
+    --skip-existing those are reused, even where the run folders are gone, and only the others run."""
+    first, _ = study(tmp_path, *RUNS[:3], "rest", *TINY, "--seeds", "1", "--total-timesteps", "640")
+    assert [(r["algo"], r["seed"]) for r in first["runs"]] == [("rest", 1)]
+    shutil.rmtree(tmp_path / "runs")  # only the committed results remain, as in a fresh clone
     again, out = study(tmp_path, *STUDY, "--skip-existing")
-    assert [r["reused"] for r in again["runs"]] == [True, False, False, False]
-    assert again["runs"][0]["x_coverage"] == first["runs"][0]["x_coverage"]
-    other, _ = study(tmp_path, *RUNS, "--seeds", "1", "2", "--total-timesteps", "768", "--skip-existing")
-    assert not any(r["reused"] for r in other["runs"]) and all(r["env_steps"] == 768 for r in other["runs"])
+    reused = [line.split(":")[0] for line in out.splitlines() if line.endswith("(reused)")]
+    assert reused == ["Hopper-v4 rest 1"] and len(again["runs"]) == 4
+    assert again["runs"][0] == first["runs"][0]
+    shutil.rmtree(tmp_path / "runs")
+    shutil.rmtree(tmp_path / "results" / "checkpoints" / "Hopper-v4__diayn")  # a first seed's run not shipped
+    _, out = study(tmp_path, *STUDY, "--skip-existing")
+    reused = [line.split(":")[0] for line in out.splitlines() if line.endswith("(reused)")]
+    assert sorted(reused) == ["Hopper-v4 diayn 2", "Hopper-v4 rest 1", "Hopper-v4 rest 2"]  # diayn 1 runs again
+    other, out = study(tmp_path, *RUNS, "--seeds", "1", "2", "--total-timesteps", "768", "--skip-existing")
+    assert "(reused)" not in out and all(r["env_steps"] == 768 for r in other["runs"])
 
 
 @pytest.mark.parametrize("env_id", ["DoorMaze-v0", "Nope-v0"])
