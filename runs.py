@@ -1,10 +1,10 @@
-"""Run folders and the guard rails of rest.py's command line: a run folder locked by the process that uses it,
-files written atomically, and the check that --resume / --eval are not given values they would ignore.
-rest.py imports this; nothing here is part of the algorithm."""
+"""Run folders and the guard rails of rest.py's command line: the valid range of every value, a run folder locked
+by the process that uses it, files written atomically, the checks of a checkpoint file, of a diverged training,
+and of --resume / --eval given values they would ignore. rest.py imports this; nothing here is the algorithm."""
 
 import dataclasses
-import math
 import fcntl
+import math
 import os
 import shutil
 import sys
