@@ -126,32 +126,35 @@ def read_eval(directory):
         return json.load(f)
 
 
-def finished_run(maze, algo, seed, args):
-    """With --skip-existing, the eval.json of a run that finished the full budget; otherwise None."""
-    result = read_eval(run_dir(maze, algo, seed)) if args.skip_existing else None
-    history = os.path.join(run_dir(maze, algo, seed), "eval_history.jsonl")  # every evaluation, for the curves
+def finished_run(maze, algo, seed, args, directory=None):
+    """With --skip-existing, the eval.json of a run that finished the full budget; otherwise None. directory:
+    the run's folder, if not run_dir's (another study's)."""
+    directory = directory or run_dir(maze, algo, seed)
+    result = read_eval(directory) if args.skip_existing else None
+    history = os.path.join(directory, "eval_history.jsonl")  # every evaluation, for the curves
     if result is not None and result["env_steps"] == final_steps(args.total_timesteps) and os.path.isfile(history):
         return result
     return None
 
 
-def start_afresh(maze, algo, seed, args):
+def start_afresh(maze, algo, seed, args, directory=None, flags=()):
     """Empty the run's folder, record the blob id of the rest.py it is started with (rest.py.blob), and
-    return the rest.py command that trains and evaluates it."""
-    directory = run_dir(maze, algo, seed)
+    return the rest.py command that trains and evaluates it. directory: the run's folder under ./runs, if not
+    run_dir's; flags: further rest.py flags (another study's settings)."""
+    directory = directory or run_dir(maze, algo, seed)
     shutil.rmtree(directory, ignore_errors=True)
     os.makedirs(directory)
     with open(os.path.join(directory, "rest.py.blob"), "w") as f:
         f.write(rest_version())
     env_id = file_mazes(args.maze_files)[maze][0] if maze not in mazes.MAZES else f"{maze}-v0"
     return [sys.executable, str(ROOT / "rest.py"), "--env-id", env_id, *ALGOS[algo], "--seed", str(seed),
-            "--run-name", os.path.join("navigation", maze, algo, str(seed)),
-            "--total-timesteps", str(args.total_timesteps), "--eval-every-rounds", "2"]
+            "--run-name", os.path.relpath(directory, "runs"),
+            "--total-timesteps", str(args.total_timesteps), "--eval-every-rounds", "2", *flags]
 
 
-def ended(maze, algo, seed, code):
+def ended(maze, algo, seed, code, directory=None):
     """A run's eval.json, or None (and its log's end printed) if it failed with this exit status."""
-    directory = run_dir(maze, algo, seed)
+    directory = directory or run_dir(maze, algo, seed)
     if code != 0:
         with open(os.path.join(directory, "stdout.log")) as log:
             print(f"FAILED {maze} {algo} seed {seed} (exit {code}):\n{log.read()[-3000:]}", flush=True)
@@ -159,17 +162,18 @@ def ended(maze, algo, seed, code):
     return read_eval(directory)
 
 
-def run_one(maze, algo, seed, args):
+def run_one(maze, algo, seed, args, directory=None, flags=()):
     """Train and evaluate one run in a child process. Returns (its eval.json or None if it failed,
-    whether a finished run was reused)."""
-    result = finished_run(maze, algo, seed, args)
+    whether a finished run was reused). directory, flags: as start_afresh takes them."""
+    directory = directory or run_dir(maze, algo, seed)
+    result = finished_run(maze, algo, seed, args, directory)
     if result is not None:
         return result, True
-    command = start_afresh(maze, algo, seed, args)
-    with open(os.path.join(run_dir(maze, algo, seed), "stdout.log"), "w") as log:
+    command = start_afresh(maze, algo, seed, args, directory, flags)
+    with open(os.path.join(directory, "stdout.log"), "w") as log:
         code = subprocess.run(command, stdout=log, stderr=subprocess.STDOUT,
                               env={**os.environ, "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}).returncode
-    return ended(maze, algo, seed, code), False
+    return ended(maze, algo, seed, code, directory), False
 
 
 def run_on_ray(jobs, args):
