@@ -28,6 +28,7 @@ import os
 import shutil
 import subprocess
 import sys
+import threading
 import time
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
@@ -81,8 +82,13 @@ class Args:
     maze_files: tuple[str, ...] = ()
     """your own mazes, JSON files (mazes.load_maze), run beside --mazes under their own names"""
     skip_existing: bool = False
-    """reuse runs whose eval.json is of the full budget (an interrupted study resumes); other runs
-    start afresh. navigation.json names the rest.py each run was started with"""
+    """reuse the runs of this budget in the results file (each is written there as soon as it finished, so an
+    interrupted study resumes, also from a fresh clone; the first seed's only where its run folder is there,
+    whose converged skills the figures draw), or a run folder whose eval.json is of the full budget; other runs
+    start afresh. The results file names the rest.py each run was started with"""
+    name: str = "navigation"
+    """the results file, results/<name>.json, and the prefix of the figures of another name (e.g.
+    --name navigation_10M --total-timesteps 10000000 keeps the default study's files)"""
     ray_address: Optional[str] = None
     """run every run as a task on this Ray cluster (its head's host:port, or auto) instead of --workers
     local processes; the run folders, results and figures are those of a local study (docs/cluster.md)"""
@@ -178,26 +184,99 @@ def run_one(maze, algo, seed, args, directory=None, flags=()):
 
 def run_on_ray(jobs, args):
     """--ray-address: every run not reused is a Ray task (studies/cluster.py), its files written back into
-    its run folder. Returns (eval.json or None, reused) per job, as run_one does; a run Ray lost is None."""
-    results = [(finished_run(*spec, args), True) for spec in jobs]
+    its run folder. Returns (entry or None, reused) per job, as main's job does; a run Ray lost is None."""
+    results = []
+    for spec in jobs:
+        entry, result = recorded_run(spec, args), finished_run(*spec, args)
+        if entry is None and result is not None:  # a finished run folder not yet in the results file
+            entry = entry_of(spec, result, args)
+            record(entry, args)
+        results.append((entry, True))
     fresh = [k for k, (result, _) in enumerate(results) if result is None]
     runs = [(run_dir(*jobs[k]), start_afresh(*jobs[k], args) + ["--threads", str(args.ray_cpus_per_run)])
             for k in fresh]
     for index, code, node, seconds in cluster.run_on_ray(runs, args.ray_address, args.ray_node_ip,
                                                          args.ray_cpus_per_run):
         maze, algo, seed = spec = jobs[fresh[index]]
+        entry = None
         if code is None:
             print(f"LOST {maze} {algo} seed {seed} on the Ray cluster: {node}", flush=True)
-            result = None
         else:
             result = ended(maze, algo, seed, code)
-        results[fresh[index]] = (result, False)
+            if result is not None:
+                entry = entry_of(spec, result, args)
+                record(entry, args)
+        results[fresh[index]] = (entry, False)
         took = f"{seconds:.0f}s" if code is None else f"{seconds:.0f}s on {node}"
-        print(status_line(spec, result, took), end="", flush=True)
+        print(status_line(spec, entry, took), end="", flush=True)
     for spec, (result, reused) in zip(jobs, results):
         if reused:
             print(status_line(spec, result, "reused"), end="", flush=True)
     return results
+
+
+results_lock = threading.Lock()  # runs finishing in parallel threads each add their entry to the results file
+
+
+def results_path(args):
+    return os.path.join("results", f"{args.name}.json")
+
+
+def saved_entries(args):
+    """The runs in the results file so far (each written as soon as it finished)."""
+    if not os.path.isfile(results_path(args)):
+        return []
+    with open(results_path(args)) as f:
+        return json.load(f)["runs"]
+
+
+def entry_of(spec, result, args):
+    """A finished run's line in the results file: what ran, its evaluation, and every evaluation of its training."""
+    directory = run_dir(*spec)
+    return dict(maze=spec[0], algo=spec[1], seed=spec[2], total_timesteps=args.total_timesteps,
+                run_dir=directory, rest_py=read_version(directory), env_steps=result["env_steps"],
+                train_seconds=train_seconds(directory),
+                **{key: result[key] for key in ("state_coverage", "mutual_information", "state_coverage_repeats",
+                                                "mutual_information_repeats")},
+                history=read_history(directory))
+
+
+def recorded_run(spec, args):
+    """With --skip-existing, the run's entry in the results file for this budget (the first seed's only where its
+    run folder is there too: the figures draw its converged skills); else None."""
+    if not args.skip_existing or (spec[2] == args.seeds[0] and finished_run(*spec, args) is None):
+        return None
+    return next((e for e in saved_entries(args) if (e["maze"], e["algo"], e["seed"]) == spec
+                 and e["total_timesteps"] == args.total_timesteps), None)
+
+
+def record(entry, args):
+    """Add a finished run to the results file at once (a killed study keeps it), the aggregates recomputed."""
+    with results_lock:
+        key = (entry["maze"], entry["algo"], entry["seed"], entry["total_timesteps"])
+        runs = [e for e in saved_entries(args) if (e["maze"], e["algo"], e["seed"], e["total_timesteps"]) != key]
+        write_report(runs + [entry], args)
+
+
+def write_report(runs, args, **extra):
+    """results/<name>.json: the runs of this budget aggregated, every recorded run listed."""
+    here = [r for r in runs if r["total_timesteps"] == args.total_timesteps]
+    report = dict(total_timesteps=args.total_timesteps, seeds=sorted({r["seed"] for r in here}),
+                  rest_py_versions=sorted({r["rest_py"] for r in here}, key=str),
+                  command=" ".join(["python", "studies/navigation.py", *sys.argv[1:]]),
+                  metrics="SC: 1 rollout per skill, MI: 20, each 3 times per model, 10 x 10 cells; a seed's "
+                          "value: the mean of its 3; over seeds: mean and 95% percentile-bootstrap interval; "
+                          "rest_improvement_probability: share of seed pairs in which ReST's value is higher; "
+                          "curves: the same at every evaluation of training",
+                  train_seconds_total=sum(r["train_seconds"] for r in here),
+                  aggregates=aggregate(here), curves=curves(here), **extra,
+                  runs=sorted(runs, key=lambda r: (r["total_timesteps"], r["seed"], r["maze"], list(ALGOS).index(
+                      r["algo"]) if r["algo"] in ALGOS else 0)))
+    os.makedirs("results", exist_ok=True)
+    with open(results_path(args) + ".tmp", "w") as f:
+        json.dump(report, f, indent=1)
+    os.replace(results_path(args) + ".tmp", results_path(args))
+    return report
 
 
 def status_line(spec, result, took):
@@ -236,8 +315,10 @@ def aggregate(runs):
 
 
 def read_history(directory):
+    """Every evaluation of a run's training (eval_history.jsonl): env steps and the SC and MI repeats."""
     with open(os.path.join(directory, "eval_history.jsonl")) as f:
-        return [json.loads(line) for line in f]
+        return [{key: line[key] for key in ("env_steps", "state_coverage_repeats", "mutual_information_repeats")}
+                for line in map(json.loads, f)]
 
 
 def curves(runs):
@@ -245,7 +326,7 @@ def curves(runs):
     and 95% bootstrap interval over the seeds (each seed's value the mean of its evaluation's repeats)."""
     table = {}
     for run in runs:
-        table.setdefault(run["maze"], {}).setdefault(run["algo"], []).append(read_history(run["run_dir"]))
+        table.setdefault(run["maze"], {}).setdefault(run["algo"], []).append(run["history"])
     for per_algo in table.values():
         for algo, histories in per_algo.items():
             steps = sorted(set.intersection(*({line["env_steps"] for line in h} for h in histories)))
@@ -403,9 +484,16 @@ def main(args):
 
     def job(spec):
         t0 = time.time()
+        entry = recorded_run(spec, args)
+        if entry is not None:
+            print(status_line(spec, entry, "reused"), end="", flush=True)
+            return entry, True
         result, reused = run_one(*spec, args)
+        if result is not None:
+            entry = entry_of(spec, result, args)
+            record(entry, args)
         print(status_line(spec, result, "reused" if reused else f"{time.time() - t0:.0f}s"), end="", flush=True)
-        return result, reused
+        return entry, reused
 
     if args.ray_address is None:
         with ThreadPoolExecutor(args.workers) as pool:
@@ -413,47 +501,39 @@ def main(args):
     else:
         results = run_on_ray(jobs, args)
     runs, failed = [], []
-    for (maze, algo, seed), (result, reused) in zip(jobs, results):
-        if result is None:
+    for (maze, algo, seed), (entry, reused) in zip(jobs, results):
+        if entry is None:
             failed.append(dict(maze=maze, algo=algo, seed=seed))
-            continue
-        directory = run_dir(maze, algo, seed)
-        runs.append(dict(maze=maze, algo=algo, seed=seed, run_dir=directory, rest_py=read_version(directory),
-                         reused=reused, env_steps=result["env_steps"],
-                         train_seconds=train_seconds(directory),
-                         state_coverage_repeats=result["state_coverage_repeats"],
-                         mutual_information_repeats=result["mutual_information_repeats"]))
+        else:
+            runs.append(dict(entry, reused=reused))
+    this = {(r["maze"], r["algo"], r["seed"], r["total_timesteps"]) for r in runs}
+    others = [e for e in saved_entries(args) if (e["maze"], e["algo"], e["seed"], e["total_timesteps"]) not in this]
+    report = dict(workers=args.workers, failed=failed)
     table = aggregate(runs)
-
-    os.makedirs("results", exist_ok=True)
     versions = sorted({run["rest_py"] for run in runs}, key=str)
     if len(versions) > 1:
         print(f"warning: the runs were started with {len(versions)} versions of rest.py (git blob ids, "
               f"None: not recorded): {versions}", file=sys.stderr)
-    report = dict(total_timesteps=args.total_timesteps, seeds=list(args.seeds), workers=args.workers,
-                  rest_py_versions=versions,
-                  command=" ".join(["python", "studies/navigation.py", *sys.argv[1:]]),
-                  metrics="SC: 1 rollout per skill, MI: 20, each 3 times per model, 10 x 10 cells; a seed's "
-                          "value: the mean of its 3; over seeds: mean and 95% percentile-bootstrap interval; "
-                          "rest_improvement_probability: share of seed pairs in which ReST's value is higher",
-                  train_seconds_total=sum(run["train_seconds"] for run in runs),
-                  aggregates=table, curves=curves(runs), runs=runs, failed=failed)
+    prefix = "" if args.name == "navigation" else f"{args.name}_"
     if table:
-        plot_metrics(table, args.algos, "results/navigation.png")
-        plot_curves(report["curves"], args.algos, "results/navigation_curves.png")
+        plot_metrics(table, args.algos, f"results/{args.name}.png")
+        plot_curves(curves(runs), args.algos, f"results/{args.name}_curves.png")
     first_seed = args.seeds[0]
     for maze in table:
         finished = {r["algo"]: r for r in runs if r["maze"] == maze and r["seed"] == first_seed}
         algos = [a for a in args.algos if a in finished]
         if algos:
-            plot_maze_skills(layouts[maze], algos, first_seed, finished, f"results/{maze}.png")
+            plot_maze_skills(layouts[maze], algos, first_seed, finished, f"results/{prefix}{maze}.png")
     done = {(r["maze"], r["algo"], r["seed"]) for r in runs}
-    seeds = [s for s in args.seeds if ("DoorMaze", "diayn", s) in done and ("DoorMaze", "rest", s) in done]
+    seeds = [s for s in args.seeds if all(("DoorMaze", algo, s) in done and os.path.isfile(os.path.join(
+        run_dir("DoorMaze", algo, s), "training_visitation.npy")) for algo in ("diayn", "rest"))]  # folders here
     if seeds:
-        report["exploration_degradation"] = exploration_degradation(seeds, "results/exploration_degradation.png")
+        report["exploration_degradation"] = exploration_degradation(
+            seeds, f"results/{prefix}exploration_degradation.png")
     report["wall_seconds"] = time.time() - start
-    with open("results/navigation.json", "w") as f:
-        json.dump(report, f, indent=1)
+    with results_lock:
+        report = write_report(others + [{k: v for k, v in r.items() if k != "reused"} for r in runs], args,
+                              **report)
 
     print(f"\n{'maze':<12}{'algorithm':<16}{'SC [95% interval]':>24}{'MI (nats) [95% interval]':>28}"
           f"{'seeds':>6}{'P(ReST > it), SC':>18}")
@@ -474,7 +554,8 @@ def main(args):
     reused = sum(run["reused"] for run in runs)
     print(f"\nwall time {report['wall_seconds']:.0f}s for {len(jobs)} runs ({reused} reused, {where}); "
           f"the runs' training times sum to {report['train_seconds_total']:.0f}s")
-    print("wrote results/navigation.json, results/navigation.png and the skill figures")
+    print(f"wrote {results_path(args)}, results/{args.name}.png, results/{args.name}_curves.png and the skill "
+          "figures")
     if failed:
         print(f"{len(failed)} runs failed: {failed}", file=sys.stderr)
         sys.exit(1)

@@ -4,6 +4,7 @@ curves against env steps) and a tiny study."""
 import importlib.util
 import json
 import os
+import shutil
 import subprocess
 import sys
 
@@ -49,7 +50,7 @@ def test_curves_give_every_evaluation_step_with_an_interval_over_seeds(tmp_path)
         folder.joinpath("eval_history.jsonl").write_text("".join(json.dumps(dict(
             env_steps=1000 * (k + 1), state_coverage_repeats=[v, v], mutual_information_repeats=[2 * v])) + "\n"
             for k, v in enumerate(values)))
-        runs.append(dict(maze="DoorMaze", algo="rest", seed=seed, run_dir=str(folder)))
+        runs.append(dict(maze="DoorMaze", algo="rest", seed=seed, history=navigation.read_history(folder)))
     curve = navigation.curves(runs)["DoorMaze"]["rest"]
     assert curve["env_steps"] == [1000, 2000]
     assert [p["mean"] for p in curve["state_coverage"]] == pytest.approx([0.3, 0.5])
@@ -143,3 +144,31 @@ def test_a_maze_file_joins_the_study_under_its_own_name(tmp_path, monkeypatch):
     with pytest.raises(SystemExit) as exit_status:
         navigation.main(navigation.Args(mazes=(), maze_files=(str(maze_file),), algos=("rest",), seeds=(1,)))
     assert exit_status.value.code == 2
+
+
+def test_every_finished_run_is_in_the_results_file_and_skip_existing_reuses_it_without_its_folder(tmp_path):
+    """Issue 16, continuation: each run is written to results/<name>.json as soon as it finished; --skip-existing
+    reuses it from there (a fresh clone has no run folders), except a first seed's run whose folder is gone (the
+    figures draw its converged skills), which runs again. Another --name keeps the default study's file."""
+    argv = [sys.executable, SCRIPT, "--mazes", "DoorMaze", "--algos", "rest", "--seeds", "1", "2",
+            "--total-timesteps", "38400"]
+
+    def study(*extra):
+        result = subprocess.run(argv + list(extra), capture_output=True, text=True, cwd=tmp_path, timeout=300)
+        assert result.returncode == 0, result.stdout + result.stderr
+        with open(tmp_path / "results" / "navigation.json") as f:
+            return json.load(f), [line.split(":")[0] for line in result.stdout.splitlines() if "(reused)" in line]
+
+    first, _ = study()
+    assert [(r["seed"], len(r["history"])) for r in first["runs"]] == [(1, 1), (2, 1)]  # one evaluation each
+    shutil.rmtree(tmp_path / "runs" / "navigation" / "DoorMaze" / "rest" / "2")
+    again, reused = study("--skip-existing")
+    assert sorted(reused) == ["DoorMaze rest seed 1", "DoorMaze rest seed 2"] and again["runs"] == first["runs"]
+    shutil.rmtree(tmp_path / "runs")
+    _, reused = study("--skip-existing")
+    assert reused == ["DoorMaze rest seed 2"]  # seed 1 ran again: its folder was gone
+    other = subprocess.run(argv + ["--name", "navigation_other", "--seeds", "1"], capture_output=True, text=True,
+                           cwd=tmp_path, timeout=300)
+    assert other.returncode == 0 and (tmp_path / "results" / "navigation_other.json").is_file()
+    with open(tmp_path / "results" / "navigation.json") as f:
+        assert len(json.load(f)["runs"]) == 2
