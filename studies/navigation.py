@@ -508,7 +508,8 @@ def main(args):
             runs.append(dict(entry, reused=reused))
     this = {(r["maze"], r["algo"], r["seed"], r["total_timesteps"]) for r in runs}
     others = [e for e in saved_entries(args) if (e["maze"], e["algo"], e["seed"], e["total_timesteps"]) not in this]
-    report = dict(workers=args.workers, failed=failed)
+    report = dict(workers=args.workers, failed=failed,
+                  reused=[dict(maze=r["maze"], algo=r["algo"], seed=r["seed"]) for r in runs if r["reused"]])
     table = aggregate(runs)
     versions = sorted({run["rest_py"] for run in runs}, key=str)
     if len(versions) > 1:

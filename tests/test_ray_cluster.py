@@ -169,7 +169,8 @@ def test_a_run_that_fails_on_a_worker_is_named_and_rerun_with_skip_existing(clus
     with open("results/navigation.json") as f:
         report = json.load(f)
     assert report["failed"] == []
-    assert [(run["algo"], run["reused"]) for run in report["runs"]] == [("rest", True), ("dads", False)]
+    assert [run["algo"] for run in report["runs"]] == ["rest", "dads"]
+    assert report["reused"] == [dict(maze="DoorMaze", algo="rest", seed=1)]
 
 
 def test_a_run_lost_on_the_cluster_is_named_and_not_dropped(cluster, tmp_path, monkeypatch, capsys):
