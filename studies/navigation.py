@@ -223,11 +223,12 @@ def results_path(args):
 
 
 def saved_entries(args):
-    """The runs in the results file so far (each written as soon as it finished)."""
+    """The runs in the results file so far (each written as soon as it finished); a file of an older
+    navigation.py, whose runs have no evaluation history, holds none."""
     if not os.path.isfile(results_path(args)):
         return []
     with open(results_path(args)) as f:
-        return json.load(f)["runs"]
+        return [run for run in json.load(f)["runs"] if "history" in run and "total_timesteps" in run]
 
 
 def entry_of(spec, result, args):

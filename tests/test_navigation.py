@@ -159,6 +159,9 @@ def test_every_finished_run_is_in_the_results_file_and_skip_existing_reuses_it_w
         with open(tmp_path / "results" / "navigation.json") as f:
             return json.load(f), [line.split(":")[0] for line in result.stdout.splitlines() if "(reused)" in line]
 
+    os.makedirs(tmp_path / "results")
+    with open(tmp_path / "results" / "navigation.json", "w") as f:  # an older navigation.py's file: no history
+        json.dump(dict(runs=[fake_run("DoorMaze", "rest", 1, [0.5] * 3, [1.0] * 3)]), f)
     first, _ = study()
     assert [(r["seed"], len(r["history"])) for r in first["runs"]] == [(1, 1), (2, 1)]  # one evaluation each
     shutil.rmtree(tmp_path / "runs" / "navigation" / "DoorMaze" / "rest" / "2")
