@@ -892,7 +892,7 @@ def evaluate(args, training, views, run_dir, writer=None, overrides=None):
         ax = Figure(figsize=(6, 4)).subplots()
         for i, rollouts in enumerate(trajectories):  # one colour per skill
             for r in rollouts:
-                ax.plot(*(r[:, :1] if planar else r[:, :2].T), color=f"C{i % 10}", lw=1)
+                ax.plot(*((r[:, 0],) if planar else r[:, :2].T), color=f"C{i % 10}", lw=1)
         ax.set(xlabel="time step" if planar else "x position", ylabel="x position" if planar else "y position")
         ax.set_title(f"{name} on {args.env_id}: x coverage {result['x_coverage']} cells")
         write_atomically(os.path.join(run_dir, "x_position.png"),
@@ -953,9 +953,9 @@ def save_checkpoint(args, training, run_dir):
     write_atomically(os.path.join(run_dir, "checkpoint.pt"), lambda f: torch.save(payload, f))
 
 
-def setup(args, num_envs, device, payload=None, run_dir=None):
+def setup(args, num_envs, device, payload=None, run_dir=None, resume=False):
     """A run's envs, observation views and Training; from a checkpoint's payload, its networks, normalisers,
-    optimisers (none in an evaluation-only checkpoint), progress and random states."""
+    optimisers (none in an evaluation-only checkpoint), progress and (to resume) its random states."""
     envs = make_envs(args, num_envs)
     views = Views(args.env_id, envs.single_observation_space)
     training = new_training_state(args, views, envs.single_action_space, device)
@@ -967,9 +967,10 @@ def setup(args, num_envs, device, payload=None, run_dir=None):
             raise ValueError("its number of networks does not match its arguments")
         for part, saved in zip(modules + optimizers, payload["modules"] + payload["optimizers"]):
             part.load_state_dict(saved)
-        torch.set_rng_state(payload["rng"]["torch"])
-        np.random.set_state(payload["rng"]["numpy"])
-        random.setstate(payload["rng"]["python"])
+        if resume:  # only a resumed run takes over the saved random states; load_run leaves the caller's alone
+            torch.set_rng_state(payload["rng"]["torch"])
+            np.random.set_state(payload["rng"]["numpy"])
+            random.setstate(payload["rng"]["python"])
     except (ValueError, RuntimeError, KeyError, TypeError) as error:
         fail(f"the checkpoint in {run_dir!r} does not fit the networks of its own arguments "
              f"({str(error).splitlines()[0]})")
@@ -1012,8 +1013,7 @@ def init_from_skill(args, training):
 
 # ----------------------------------------------------------------------------- main
 def main(args, given=None):
-    """Train a new run, --resume a saved one or --eval it; returns the last evaluation. given: the flags named on
-    the command line (see saved_run_args)."""
+    """Train a new run, --resume a saved one or --eval it; returns the last evaluation (given: the flags typed)."""
     payload, overrides = None, {}
     if args.eval or args.resume:  # the saved run's Args, checkpoint, and --eval's changed settings
         args, payload, overrides = saved_run(args, given, PROGRESS)
@@ -1028,7 +1028,7 @@ def main(args, given=None):
         random.seed(args.seed)
         np.random.seed(args.seed)
         torch.manual_seed(args.seed)
-        envs, views, training = setup(args, args.num_envs, device, payload, run_dir)  # resumed: the saved rng too
+        envs, views, training = setup(args, args.num_envs, device, payload, run_dir, resume=bool(args.resume))
         if args.eval:
             return evaluate(args, training, views, run_dir, overrides=overrides)
         if args.init_from and payload is None:

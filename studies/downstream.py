@@ -19,7 +19,7 @@ rest.ppo_update, the settings of rest.PRESETS["maze"]):
 and, without any learning, for every source of skills: a goal counts as reached when one of the N rollouts (one per
 skill, drawn as rest.py's evaluation draws them) passes within RADIUS of it.
 
-Choices the issue leaves open:
+Choices the task leaves open:
 1. RADIUS = 0.05, half a cell of the metric grid.
 2. The time limit is the maze's horizon (DoorMaze and 4RoomMaze 50 steps, 9RoomMaze 100): the length of the
    episodes the skills were trained on, and of the zero-learning rollouts.

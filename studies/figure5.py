@@ -89,8 +89,9 @@ def draw(env_id, args, workdir):
         episodes = rendered_episodes(run_dir, workdir)
         for skill in skills:
             image, picks = strip(episodes[skill], args.frames, args.pixels)
-            label = (f"{'ReST' if algo == 'rest' else 'DIAYN'} skill {skill}: final x "
-                     f"{result['final_x'][skill]:+.1f} m, max |x| {result['max_abs_x'][skill]:.1f} m")
+            label = (f"{'ReST' if algo == 'rest' else 'DIAYN'} skill {skill} (its evaluation: final x "
+                     f"{result['final_x'][skill]:+.1f} m, max |x| {result['max_abs_x'][skill]:.1f} m; the frames: "
+                     "one video episode)")
             rows.append((label, image, picks))
     if not rows:
         sys.exit(f"figure5.py: no checkpoints of {env_id} in {args.checkpoints}")

@@ -60,6 +60,9 @@ class Args:
     """reuse runs that finished (their rest.py exited 0 after this budget); others start afresh"""
     rest_args: str = ""
     """further rest.py flags for every run, as one string: --rest-args="--num-skills 4 --alpha 1" """
+    ship_checkpoints: bool = False
+    """write the first seed's runs to results/checkpoints also at other settings than rest.py's MuJoCo defaults
+    (which always do)"""
     ray_address: Optional[str] = None
     """run every run as a task on this Ray cluster (its head's host:port, or auto) instead of --workers
     local processes; the run folders, results and figures are those of a local study (docs/cluster.md)"""
@@ -86,26 +89,37 @@ def saved_entries():
         return json.load(f)["runs"]
 
 
+def key(entry):
+    """What makes two entries the same run: robot, algorithm, seed, budget and the further rest.py flags."""
+    return entry["env_id"], entry["algo"], entry["seed"], entry["total_timesteps"], entry["rest_args"]
+
+
+def ships(args):
+    """Whether the first seed's runs go to results/checkpoints (which Figure 6 and notebook 03 load): at rest.py's
+    MuJoCo defaults, or when --ship-checkpoints asks for it, so a quick study at other settings never replaces them."""
+    return args.ship_checkpoints or (args.total_timesteps == rest.PRESETS["mujoco"]["total_timesteps"]
+                                     and not args.rest_args)
+
+
 def finished_run(spec, args):
-    """With --skip-existing, a run that finished with this budget and these flags: its entry in RESULTS (the first
-    seed's only where its checkpoint is in results/checkpoints), or its run folder's finished.json and eval.json;
-    else None."""
+    """With --skip-existing, a run that finished with this budget and these flags: (its entry in RESULTS, False),
+    the first seed's only where its checkpoint is in results/checkpoints; or (its entry from its run folder's
+    finished.json and eval.json, True); else (None, False)."""
     if not args.skip_existing:
-        return None
+        return None, False
     for entry in saved_entries():
-        if (entry["env_id"], entry["algo"], entry["seed"]) == spec and (
-                entry["total_timesteps"], entry["rest_args"]) == (args.total_timesteps, args.rest_args) and (
-                spec[2] != args.seeds[0] or shipped_matches(entry)):
-            return entry
+        if key(entry) == (*spec, args.total_timesteps, args.rest_args) and (
+                spec[2] != args.seeds[0] or not ships(args) or shipped_matches(entry)):
+            return entry, False
     path = os.path.join(run_dir(*spec), "finished.json")
     if not os.path.isfile(path):
-        return None
+        return None, False
     with open(path) as f:
         finished = json.load(f)
     if (finished["total_timesteps"], finished["rest_args"]) != (args.total_timesteps, args.rest_args):
-        return None
+        return None, False
     with open(os.path.join(run_dir(*spec), "eval.json")) as f:
-        return entry_of(spec, json.load(f), finished)
+        return entry_of(spec, json.load(f), finished), True
 
 
 def shipped_matches(entry):
@@ -116,7 +130,7 @@ def shipped_matches(entry):
         return False
     with open(path) as f:
         shipped = json.load(f)
-    return all(shipped.get(key) == entry[key] for key in METRICS)
+    return all(shipped.get(metric) == entry[metric] for metric in METRICS)
 
 
 def entry_of(spec, result, finished):
@@ -125,15 +139,15 @@ def entry_of(spec, result, finished):
                 **{key: result[key] for key in METRICS + (("xy_coverage",) if "xy_coverage" in result else ())})
 
 
-def record(entry, args, first_seed):
-    """Add a finished run to RESULTS at once (a killed study keeps it), its summary recomputed; the first seed's
-    run also goes to results/checkpoints for evaluation."""
+def record(entry, args, in_folder):
+    """Add a finished run to RESULTS at once (a killed study keeps it), its summary recomputed. in_folder: the run
+    is in its run folder (trained now, or found finished there); then the first seed's run of the default study
+    also goes to results/checkpoints for evaluation."""
     spec = (entry["env_id"], entry["algo"], entry["seed"])
-    if entry["seed"] == first_seed and os.path.isfile(os.path.join(run_dir(*spec), "checkpoint.pt")):
+    if in_folder and entry["seed"] == args.seeds[0] and ships(args):
         export_for_evaluation(run_dir(*spec), checkpoint_dir(*spec[:2]))
     with results_lock:
-        runs = [e for e in saved_entries() if (e["env_id"], e["algo"], e["seed"]) != spec] + [entry]
-        write_report(runs, args)
+        write_report([e for e in saved_entries() if key(e) != key(entry)] + [entry], args)
 
 
 def checkpoint_dir(env_id, algo):
@@ -147,7 +161,8 @@ def write_report(runs, args, **extra):
                   metrics="x_coverage: distinct 1 m cells of floor(x) over 3 evaluation rollouts of every skill "
                           "(xy_coverage: of (floor(x), floor(y))); forward / backward / in place: a skill's mean "
                           "final x > 0.5 m, < -0.5 m, between; intervals: 95% percentile bootstrap over seeds",
-                  summary=summarise(runs), **extra, runs=runs)
+                  summary=summarise([e for e in runs if key(e)[3:] == (args.total_timesteps, args.rest_args)]),
+                  **extra, runs=runs)
     os.makedirs("results", exist_ok=True)
     with open(RESULTS + ".tmp", "w") as f:
         json.dump(report, f, indent=1)
@@ -180,15 +195,15 @@ def ended(spec, code, args, seconds):
         json.dump(finished, f)
     with open(os.path.join(directory, "eval.json")) as f:
         entry = entry_of(spec, json.load(f), finished)
-    record(entry, args, args.seeds[0])
+    record(entry, args, in_folder=True)
     return entry
 
 
 def run_one(spec, args):
     """(the run's entry or None if it failed, whether a finished run was reused)."""
-    result = finished_run(spec, args)
+    result, in_folder = finished_run(spec, args)
     if result is not None:
-        record(result, args, args.seeds[0])  # a run found in its folder only: into RESULTS now
+        record(result, args, in_folder)  # a run found in its folder only: into RESULTS now
         return result, True
     command, start = start_afresh(spec, args), time.time()
     with open(os.path.join(run_dir(*spec), "stdout.log"), "w") as log:
@@ -200,10 +215,12 @@ def run_one(spec, args):
 def run_on_ray(jobs, args):
     """--ray-address: every run not reused is a Ray task (studies/cluster.py), its files written back into its
     run folder. Returns (entry or None, reused) per job, as run_one does; a run Ray lost is None."""
-    results = [(finished_run(spec, args), True) for spec in jobs]
-    for entry, _ in results:
+    results = []
+    for spec in jobs:
+        entry, in_folder = finished_run(spec, args)
         if entry is not None:
-            record(entry, args, args.seeds[0])
+            record(entry, args, in_folder)
+        results.append((entry, True))
     fresh = [k for k, (result, _) in enumerate(results) if result is None]
     runs = []
     for k in fresh:
@@ -322,13 +339,15 @@ def main(args):
         else:
             runs.append(dict(entry, reused=reused))
     first = args.seeds[0]
-    shipped = {(r["env_id"], r["algo"]): checkpoint_dir(r["env_id"], r["algo"]) for r in runs if r["seed"] == first}
-    shipped = {key: folder for key, folder in shipped.items() if os.path.isfile(os.path.join(folder, "checkpoint.pt"))}
-    if shipped:
-        plot_figure6({key: trajectories(folder) for key, folder in shipped.items()}, args.env_ids, args.algos, first,
+    folders = {(r["env_id"], r["algo"]): checkpoint_dir(r["env_id"], r["algo"]) if ships(args) else
+               run_dir(r["env_id"], r["algo"], first) for r in runs if r["seed"] == first}  # Figure 6's runs
+    folders = {pair: f for pair, f in folders.items() if os.path.isfile(os.path.join(f, "checkpoint.pt"))}
+    if folders:
+        plot_figure6({pair: trajectories(f) for pair, f in folders.items()}, args.env_ids, args.algos, first,
                      "results/figure6.png")
     with results_lock:  # every run recorded so far, these and any of other robots or seeds
-        others = [e for e in saved_entries() if (e["env_id"], e["algo"], e["seed"]) not in set(jobs)]
+        this = {(*spec, args.total_timesteps, args.rest_args) for spec in jobs}
+        others = [e for e in saved_entries() if key(e) not in this]
         report = write_report(others + [{k: v for k, v in r.items() if k != "reused"} for r in runs], args,
                               wall_seconds=time.time() - start, failed=failed)
     table, versions = report["summary"], report["rest_py_versions"]

@@ -99,8 +99,9 @@ class Args:
 
 
 # ----------------------------------------------------------------------------- running rest.py
-def run_dir(maze, algo, seed):
-    return os.path.join("runs", "navigation", maze, algo, str(seed))
+def run_dir(maze, algo, seed, name="navigation"):
+    """A run's folder: runs/<the study's --name>/<maze>/<algo>/<seed>."""
+    return os.path.join("runs", name, maze, algo, str(seed))
 
 
 def file_mazes(files):
@@ -135,7 +136,7 @@ def read_eval(directory):
 def finished_run(maze, algo, seed, args, directory=None):
     """With --skip-existing, the eval.json of a run that finished the full budget; otherwise None. directory:
     the run's folder, if not run_dir's (another study's)."""
-    directory = directory or run_dir(maze, algo, seed)
+    directory = directory or run_dir(maze, algo, seed, args.name)
     result = read_eval(directory) if args.skip_existing else None
     history = os.path.join(directory, "eval_history.jsonl")  # every evaluation, for the curves
     if result is not None and result["env_steps"] == final_steps(args.total_timesteps) and os.path.isfile(history):
@@ -147,7 +148,7 @@ def start_afresh(maze, algo, seed, args, directory=None, flags=()):
     """Empty the run's folder, record the blob id of the rest.py it is started with (rest.py.blob), and
     return the rest.py command that trains and evaluates it. directory: the run's folder under ./runs, if not
     run_dir's; flags: further rest.py flags (another study's settings)."""
-    directory = directory or run_dir(maze, algo, seed)
+    directory = directory or run_dir(maze, algo, seed, args.name)
     shutil.rmtree(directory, ignore_errors=True)
     os.makedirs(directory)
     with open(os.path.join(directory, "rest.py.blob"), "w") as f:
@@ -158,9 +159,8 @@ def start_afresh(maze, algo, seed, args, directory=None, flags=()):
             "--total-timesteps", str(args.total_timesteps), "--eval-every-rounds", "2", *flags]
 
 
-def ended(maze, algo, seed, code, directory=None):
+def ended(maze, algo, seed, code, directory):
     """A run's eval.json, or None (and its log's end printed) if it failed with this exit status."""
-    directory = directory or run_dir(maze, algo, seed)
     if code != 0:
         with open(os.path.join(directory, "stdout.log")) as log:
             print(f"FAILED {maze} {algo} seed {seed} (exit {code}):\n{log.read()[-3000:]}", flush=True)
@@ -171,7 +171,7 @@ def ended(maze, algo, seed, code, directory=None):
 def run_one(maze, algo, seed, args, directory=None, flags=()):
     """Train and evaluate one run in a child process. Returns (its eval.json or None if it failed,
     whether a finished run was reused). directory, flags: as start_afresh takes them."""
-    directory = directory or run_dir(maze, algo, seed)
+    directory = directory or run_dir(maze, algo, seed, args.name)
     result = finished_run(maze, algo, seed, args, directory)
     if result is not None:
         return result, True
@@ -193,7 +193,7 @@ def run_on_ray(jobs, args):
             record(entry, args)
         results.append((entry, True))
     fresh = [k for k, (result, _) in enumerate(results) if result is None]
-    runs = [(run_dir(*jobs[k]), start_afresh(*jobs[k], args) + ["--threads", str(args.ray_cpus_per_run)])
+    runs = [(run_dir(*jobs[k], args.name), start_afresh(*jobs[k], args) + ["--threads", str(args.ray_cpus_per_run)])
             for k in fresh]
     for index, code, node, seconds in cluster.run_on_ray(runs, args.ray_address, args.ray_node_ip,
                                                          args.ray_cpus_per_run):
@@ -202,7 +202,7 @@ def run_on_ray(jobs, args):
         if code is None:
             print(f"LOST {maze} {algo} seed {seed} on the Ray cluster: {node}", flush=True)
         else:
-            result = ended(maze, algo, seed, code)
+            result = ended(maze, algo, seed, code, run_dir(*spec, args.name))
             if result is not None:
                 entry = entry_of(spec, result, args)
                 record(entry, args)
@@ -233,7 +233,7 @@ def saved_entries(args):
 
 def entry_of(spec, result, args):
     """A finished run's line in the results file: what ran, its evaluation, and every evaluation of its training."""
-    directory = run_dir(*spec)
+    directory = run_dir(*spec, args.name)
     return dict(maze=spec[0], algo=spec[1], seed=spec[2], total_timesteps=args.total_timesteps,
                 run_dir=directory, rest_py=read_version(directory), env_steps=result["env_steps"],
                 train_seconds=train_seconds(directory),
@@ -397,7 +397,7 @@ def plot_maze_skills(maze, algos, seed, results, path):
                              layout="constrained")
     for ax, algo in zip(axes[0], algos):
         result = results[algo]
-        mazes.plot_skills(maze, converged_trajectories(run_dir(maze.name, algo, seed)), ax=ax,
+        mazes.plot_skills(maze, converged_trajectories(result["run_dir"]), ax=ax,
                           title=f"{LABELS[algo]}\nSC {result['state_coverage_repeats'][0]:.2f}  "
                                 f"MI {result['mutual_information_repeats'][0]:.2f}")
     fig.suptitle(f"{maze.name}, seed {seed}: 10 skills x 20 rollouts", fontsize=10)
@@ -419,7 +419,7 @@ def position_counts(trajectories, bins):
     return counts
 
 
-def exploration_degradation(seeds, path):
+def exploration_degradation(seeds, path, name="navigation"):
     """Figure 1 on DoorMaze: (a) where DIAYN's skills went during training, (b) DIAYN's converged skills,
     (c) ReST's converged skills, with the share of the right room each visits, on rest.py's 50 x 50
     training-visitation grid and on the 10 x 10 metric grid; the figure draws the first seed."""
@@ -427,13 +427,13 @@ def exploration_degradation(seeds, path):
     shares = {"diayn_training": {}, "diayn_converged": {}, "rest_converged": {}}
     drawn = {}
     for seed in seeds:
-        visitation = np.load(os.path.join(run_dir("DoorMaze", "diayn", seed), "training_visitation.npy"))
+        visitation = np.load(os.path.join(run_dir("DoorMaze", "diayn", seed, name), "training_visitation.npy"))
         total = visitation.sum(0)
         shares["diayn_training"][str(seed)] = dict(
             cells_50=right_room_share(total),
             cells_10=right_room_share(total.reshape(coarse, fine // coarse, coarse, fine // coarse).sum((1, 3))))
         for algo in ("diayn", "rest"):
-            trajectories = converged_trajectories(run_dir("DoorMaze", algo, seed))
+            trajectories = converged_trajectories(run_dir("DoorMaze", algo, seed, name))
             shares[f"{algo}_converged"][str(seed)] = dict(
                 cells_50=right_room_share(position_counts(trajectories, fine)),
                 cells_10=right_room_share(position_counts(trajectories, coarse)))
@@ -507,7 +507,7 @@ def main(args):
             failed.append(dict(maze=maze, algo=algo, seed=seed))
         else:
             runs.append(dict(entry, reused=reused))
-    this = {(r["maze"], r["algo"], r["seed"], r["total_timesteps"]) for r in runs}
+    this = {(*spec, args.total_timesteps) for spec in jobs}  # a failed job's older entry is not kept either
     others = [e for e in saved_entries(args) if (e["maze"], e["algo"], e["seed"], e["total_timesteps"]) not in this]
     report = dict(workers=args.workers, failed=failed,
                   reused=[dict(maze=r["maze"], algo=r["algo"], seed=r["seed"]) for r in runs if r["reused"]])
@@ -528,10 +528,10 @@ def main(args):
             plot_maze_skills(layouts[maze], algos, first_seed, finished, f"results/{prefix}{maze}.png")
     done = {(r["maze"], r["algo"], r["seed"]) for r in runs}
     seeds = [s for s in args.seeds if all(("DoorMaze", algo, s) in done and os.path.isfile(os.path.join(
-        run_dir("DoorMaze", algo, s), "training_visitation.npy")) for algo in ("diayn", "rest"))]  # folders here
+        run_dir("DoorMaze", algo, s, args.name), "training_visitation.npy")) for algo in ("diayn", "rest"))]
     if seeds:
         report["exploration_degradation"] = exploration_degradation(
-            seeds, f"results/{prefix}exploration_degradation.png")
+            seeds, f"results/{prefix}exploration_degradation.png", args.name)
     report["wall_seconds"] = time.time() - start
     with results_lock:
         report = write_report(others + [{k: v for k, v in r.items() if k != "reused"} for r in runs], args,

@@ -203,3 +203,23 @@ def test_init_from_refuses_what_does_not_fit(tmp_path):
         errors = [line for line in done.stderr.splitlines() if "rest.py: error:" in line]  # (and gym's v4 warning)
         assert done.returncode == 2 and len(errors) == 1 and "Traceback" not in done.stderr, done.stderr
         assert word in errors[0]
+
+
+def test_loading_a_run_leaves_the_callers_random_state_and_the_x_figure_draws_lines(tmp_path):
+    """A loaded run (--init-from, the studies) never replaces the caller's random states with the saved run's: the
+    caller's seed still drives what follows (a fine-tuning's noise); rest.py's Figure 6 (x_position.png) has lines."""
+    import matplotlib.image
+    args = tiny_args(tmp_path, "Hopper-v4", num_skills=3)
+    rest.main(args)
+    folder = os.path.join(args.runs_dir, args.run_name)
+    after = []
+    for seed in (1, 2, 1):
+        torch.manual_seed(seed)
+        rest.load_run(folder)  # builds the networks (drawing their initial weights), then loads the saved ones
+        after.append(torch.get_rng_state())
+    saved = torch.load(os.path.join(folder, "checkpoint.pt"), weights_only=False)["rng"]["torch"]
+    assert torch.equal(after[0], after[2]) and not torch.equal(after[0], after[1])  # the caller's seed decides
+    assert not torch.equal(after[0], saved)
+    image = matplotlib.image.imread(os.path.join(folder, "x_position.png"))[..., :3]
+    coloured = (image.max(-1) - image.min(-1)) > 0.2  # not white, black or grey: a skill's line
+    assert coloured.sum() > 200

@@ -13,7 +13,7 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 SCRIPT = os.path.join(ROOT, "studies", "locomotion.py")
 TINY = ["--rest-args=--num-skills 2 --num-envs 1 --num-steps 128 --num-minibatches 4 --update-epochs 2 "
         "--model-steps 3 --epochs-per-skill 1"]
-RUNS = ["--env-ids", "Hopper-v4", "--algos", "rest", "diayn", *TINY]  # RUNS[:3]: up to --algos
+RUNS = ["--env-ids", "Hopper-v4", "--algos", "rest", "diayn", "--ship-checkpoints", *TINY]
 STUDY = [*RUNS, "--seeds", "1", "2", "--total-timesteps", "640"]
 
 
@@ -52,7 +52,8 @@ def test_study_writes_intervals_figure_6_and_checkpoints_that_evaluate_to_the_sa
 def test_skip_existing_reuses_finished_runs_from_the_results_file_and_reruns_the_others(tmp_path):
     """A killed study keeps each finished run in results/locomotion.json (written as soon as it finished): with
     --skip-existing those are reused, even where the run folders are gone, and only the others run."""
-    first, _ = study(tmp_path, *RUNS[:3], "rest", *TINY, "--seeds", "1", "--total-timesteps", "640")
+    first, _ = study(tmp_path, "--env-ids", "Hopper-v4", "--algos", "rest", "--ship-checkpoints", *TINY, "--seeds", "1",
+                     "--total-timesteps", "640")
     assert [(r["algo"], r["seed"]) for r in first["runs"]] == [("rest", 1)]
     shutil.rmtree(tmp_path / "runs")  # only the committed results remain, as in a fresh clone
     again, out = study(tmp_path, *STUDY, "--skip-existing")
@@ -65,7 +66,20 @@ def test_skip_existing_reuses_finished_runs_from_the_results_file_and_reruns_the
     reused = [line.split(":")[0] for line in out.splitlines() if line.endswith("(reused)")]
     assert sorted(reused) == ["Hopper-v4 diayn 2", "Hopper-v4 rest 1", "Hopper-v4 rest 2"]  # diayn 1 runs again
     other, out = study(tmp_path, *RUNS, "--seeds", "1", "2", "--total-timesteps", "768", "--skip-existing")
-    assert "(reused)" not in out and all(r["env_steps"] == 768 for r in other["runs"])
+    longer = [r for r in other["runs"] if r["total_timesteps"] == 768]
+    assert "(reused)" not in out and len(longer) == 4 and all(r["env_steps"] == 768 for r in longer)
+
+
+def test_a_study_at_other_settings_keeps_the_shipped_checkpoints_and_its_own_entries(tmp_path):
+    """A quick study at another budget (without --ship-checkpoints) adds its entries beside the others and never
+    replaces results/checkpoints; each budget's summary counts only its own runs."""
+    first, _ = study(tmp_path, *STUDY)
+    shipped = (tmp_path / "results" / "checkpoints" / "Hopper-v4__rest" / "eval.json").read_bytes()
+    quick = [arg for arg in RUNS if arg != "--ship-checkpoints"]
+    other, _ = study(tmp_path, *quick, "--seeds", "1", "--total-timesteps", "768")
+    assert (tmp_path / "results" / "checkpoints" / "Hopper-v4__rest" / "eval.json").read_bytes() == shipped
+    assert len(other["runs"]) == 4 + 2 and other["summary"]["Hopper-v4"]["rest"]["seeds"] == [1]
+    assert sorted(r["total_timesteps"] for r in other["runs"]) == [640] * 4 + [768] * 2
 
 
 @pytest.mark.parametrize("env_id", ["DoorMaze-v0", "Nope-v0"])
