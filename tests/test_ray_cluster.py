@@ -26,8 +26,8 @@ RAY = str(Path(sys.executable).parent / "ray")
 HEAD, WORKER = "127.0.0.2", "127.0.0.3"
 NAVIGATION = ["--mazes", "DoorMaze", "--algos", "rest", "diayn", "--seeds", "1", "--total-timesteps", "38400"]
 LOCOMOTION = ["--env-ids", "Hopper-v4", "--algos", "rest", "--seeds", "1", "--total-timesteps", "640",
-              "--ship-checkpoints", "--rest-args=--num-skills 2 --num-envs 1 --num-steps 128 --num-minibatches 4 --update-epochs 2 "
-              "--model-steps 3 --epochs-per-skill 1"]
+              "--ship-checkpoints", "--rest-args=--num-skills 2 --num-envs 1 --num-steps 128 --num-minibatches 4 "
+              "--update-epochs 2 --model-steps 3 --epochs-per-skill 1"]
 
 
 def load(name):
