@@ -6,30 +6,31 @@ studies/locomotion.py ships in results/checkpoints (or any folder of runs named 
 
 For each robot, the ReST skills that differ most (the one ending furthest forward, the one ending furthest
 backward, and the one whose final x is the median of the rest) and, for contrast, the DIAYN skill that goes
-furthest (max |x|), each a row of frames at equal time steps of one episode. The frames are those of
-`rest.py --eval RUN --capture-video` (videos/skill_<i>.mp4: one episode per skill, its own seeds), so the
-strip shows exactly what rest.py renders. Needs a headless GL backend (MUJOCO_GL=egl or osmesa). Writes
-results/figure5_<robot>.png.
+furthest (max |x|), each a row of frames at equal time steps of one episode. The episode is the one
+`rest.py --eval RUN --capture-video` records (videos/skill_<i>.mp4: its seeds, its action noise); only the
+frames drawn are rendered, so a robot's strips take seconds where its videos take minutes. Needs a headless GL
+backend (MUJOCO_GL=egl or osmesa). Writes results/figure5_<robot>.png.
 """
 
 import json
 import os
-import shutil
-import subprocess
 import sys
-import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
 import matplotlib
 
 matplotlib.use("Agg")  # files only, no display
-import imageio.v3 as iio  # noqa: E402
+import gymnasium as gym  # noqa: E402
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
+import torch  # noqa: E402
 import tyro  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+import rest  # noqa: E402  (first: it sets MUJOCO_GL, which mujoco reads when imported)
+import mujoco  # noqa: E402
 
 
 @dataclass
@@ -53,30 +54,52 @@ def chosen_skills(result):
     return chosen + ([rest_of[len(rest_of) // 2]] if rest_of else [])
 
 
-def rendered_episodes(run_dir, workdir):
-    """Every skill's rendered episode, as rest.py records it: {skill: frames [T, H, W, 3]}."""
-    copy = os.path.join(workdir, os.path.basename(run_dir))
-    os.makedirs(copy)
-    for name in ("checkpoint.pt", "eval.json"):
-        shutil.copy(os.path.join(run_dir, name), copy)
-    done = subprocess.run([sys.executable, str(ROOT / "rest.py"), "--eval", copy, "--capture-video"],
-                          capture_output=True, text=True)
-    if done.returncode != 0:
-        sys.exit(f"figure5.py: rest.py --eval {run_dir} --capture-video failed:\n{done.stderr[-2000:]}")
-    folder = os.path.join(copy, "videos")
-    return {int(name[len("skill_"):-len(".mp4")]): iio.imread(os.path.join(folder, name))
-            for name in os.listdir(folder) if name.endswith(".mp4")}
+@torch.no_grad()
+def episode_states(run_dir, skills):
+    """The physics state (qpos, qvel) at every step of each chosen skill's episode in `rest.py --eval RUN
+    --capture-video` (videos/skill_<i>.mp4): the same seeds and action noise as rest.record_videos, every skill
+    stepped in order (the one noise generator runs on through them), nothing rendered.
+    Returns the env (render_mode rgb_array) and {skill: [(qpos, qvel), ...]}."""
+    args, training, views = rest.load_run(run_dir)
+    generator = torch.Generator().manual_seed(rest.seed_of(args, "video actions"))
+    env = gym.make(args.env_id, render_mode="rgb_array", **{rest.POSITIONS: False})
+    data, states = env.unwrapped.data, {}
+    for i in range(args.num_skills):
+        obs, _ = env.reset(seed=rest.seed_of(args, "video", i))
+        path, done, z = [(data.qpos.copy(), data.qvel.copy())], False, torch.full((1,), i)
+        while not done:
+            obs_t = torch.as_tensor(views.encode(obs[None])[:, views.policy])
+            obs, _, terminated, truncated, _ = env.step(rest.act(args, training.skills, obs_t, z, generator)[3][0])
+            path.append((data.qpos.copy(), data.qvel.copy()))
+            done = terminated or truncated
+        if i in skills:
+            states[i] = path
+    return env, states
 
 
-def strip(frames, count, pixels):
-    """`count` frames at equal time steps, each resized to pixels x pixels (nearest), side by side."""
-    picks = np.linspace(0, len(frames) - 1, count).round().astype(int)
-    rows = np.linspace(0, frames.shape[1] - 1, pixels).round().astype(int)
-    cols = np.linspace(0, frames.shape[2] - 1, pixels).round().astype(int)
-    return np.concatenate([frames[t][rows][:, cols] for t in picks], axis=1), picks
+def rendered(env, states, picks, pixels=None):
+    """The frames [len(picks), H, W, 3] of the states at the picked steps: with pixels, pixels x pixels from a side
+    camera that follows the torso (gymnasium's v4 robots render from a camera that stays put, so a skill that goes
+    far walks out of the picture); without, env.render()'s own frames, those of rest.py's videos."""
+    physics = env.unwrapped
+    if pixels is not None:
+        renderer, camera = mujoco.Renderer(physics.model, pixels, pixels), mujoco.MjvCamera()
+        camera.type, camera.trackbodyid = mujoco.mjtCamera.mjCAMERA_TRACKING, 1
+        camera.distance, camera.elevation, camera.azimuth = 3.0, -10.0, 90.0
+    frames = []
+    for t in picks:
+        physics.set_state(*states[t])
+        if pixels is None:
+            frames.append(env.render())
+        else:
+            renderer.update_scene(physics.data, camera=camera)
+            frames.append(renderer.render().copy())
+    if pixels is not None:
+        renderer.close()
+    return np.stack(frames)
 
 
-def draw(env_id, args, workdir):
+def draw(env_id, args):
     rows = []
     for algo in ("rest", "diayn"):
         run_dir = os.path.join(args.checkpoints, f"{env_id}__{algo}")
@@ -86,35 +109,39 @@ def draw(env_id, args, workdir):
         with open(os.path.join(run_dir, "eval.json")) as f:
             result = json.load(f)
         skills = chosen_skills(result) if algo == "rest" else [int(np.argmax(result["max_abs_x"]))]
-        episodes = rendered_episodes(run_dir, workdir)
+        env, states = episode_states(run_dir, skills)
         for skill in skills:
-            image, picks = strip(episodes[skill], args.frames, args.pixels)
+            picks = np.linspace(0, len(states[skill]) - 1, args.frames).round().astype(int)
+            image = np.concatenate(rendered(env, states[skill], picks, args.pixels), axis=1)
+            xs = [states[skill][t][0][0] for t in picks]
             label = (f"{'ReST' if algo == 'rest' else 'DIAYN'} skill {skill} (its evaluation: final x "
                      f"{result['final_x'][skill]:+.1f} m, max |x| {result['max_abs_x'][skill]:.1f} m; the frames: "
-                     "one video episode)")
-            rows.append((label, image, picks))
+                     "its video episode)")
+            rows.append((label, image, picks, xs))
+        env.close()
     if not rows:
         sys.exit(f"figure5.py: no checkpoints of {env_id} in {args.checkpoints}")
-    fig, axes = plt.subplots(len(rows), 1, figsize=(args.frames * 1.3, len(rows) * 1.55), squeeze=False)
-    for ax, (label, image, picks) in zip(axes[:, 0], rows):
+    fig, axes = plt.subplots(len(rows), 1, figsize=(args.frames * 1.3, len(rows) * 1.75), squeeze=False)
+    for ax, (label, image, picks, xs) in zip(axes[:, 0], rows):
         ax.imshow(image)
-        ax.set_xticks([(k + 0.5) * args.pixels for k in range(len(picks))], [f"t={t}" for t in picks], fontsize=7)
+        ax.set_xticks([(k + 0.5) * args.pixels for k in range(len(picks))],
+                      [f"t={t}\nx={x:+.1f} m" for t, x in zip(picks, xs)], fontsize=7)
         ax.set_yticks([])
         ax.set_title(label, fontsize=8, loc="left")
-    fig.suptitle(f"Figure 5 on {env_id}: one episode per skill, {args.frames} frames at equal time steps",
+    fig.suptitle(f"Figure 5 on {env_id}: one episode per skill, {args.frames} frames at equal time steps, the camera "
+                 "following the torso",
                  fontsize=9)
     fig.tight_layout()
     path = os.path.join("results", f"figure5_{env_id.split('-')[0].lower()}.png")
     os.makedirs("results", exist_ok=True)
     fig.savefig(path, dpi=100)
     plt.close(fig)
-    print(f"wrote {path}: {', '.join(label for label, _, _ in rows)}")
+    print(f"wrote {path}: {', '.join(label for label, *_ in rows)}")
     return path
 
 
 def main(args):
-    with tempfile.TemporaryDirectory() as workdir:
-        return [draw(env_id, args, workdir) for env_id in args.env_ids]
+    return [draw(env_id, args) for env_id in args.env_ids]
 
 
 if __name__ == "__main__":

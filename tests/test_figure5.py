@@ -1,4 +1,4 @@
-"""studies/figure5.py: Figure 5's film strips from runs named <env>__<algo>, frames of rest.py's own videos."""
+"""studies/figure5.py: Figure 5's film strips from runs named <env>__<algo>, the episodes of rest.py's own videos."""
 
 import os
 import subprocess
@@ -20,11 +20,26 @@ def test_chosen_skills_are_the_furthest_forward_the_furthest_backward_and_the_me
     assert figure5.chosen_skills(dict(final_x=[1.0, -1.0])) == [0, 1]
 
 
-def test_strip_takes_frames_at_equal_time_steps_first_and_last_included():
-    frames = np.arange(11)[:, None, None, None] * np.ones((11, 4, 6, 3), np.uint8)
-    image, picks = figure5.strip(frames, 3, pixels=2)
-    assert picks.tolist() == [0, 5, 10] and image.shape == (2, 6, 3)
-    assert image[0, ::2, 0].tolist() == [0, 5, 10]
+@pytest.mark.skipif(not gl_backend_works(), reason="no headless GL backend (MUJOCO_GL=egl or osmesa)")
+def test_the_strip_s_episode_is_the_one_rest_py_records_as_its_video(tmp_path):
+    """Issue 14: the strips show the episodes of `rest.py --capture-video` (same seeds, same action noise): each
+    skill's episode ends at the same step as its video, and its frames, rendered from the kept physics states with
+    the video's camera, are the video's frames (up to the mp4's compression), the last closer to the video's last
+    than to its first."""
+    import imageio.v3 as iio
+    rest.main(tiny_args(tmp_path, "Hopper-v4", num_skills=2, capture_video=True))
+    run_dir = tmp_path / "Hopper-v4"
+    env, states = figure5.episode_states(run_dir, [0, 1])
+    for skill in (0, 1):
+        video = iio.imread(run_dir / "videos" / f"skill_{skill}.mp4").astype(np.float64)
+        assert len(states[skill]) == len(video) > 2
+        picks = [0, len(video) // 2, len(video) - 1]
+        ours = figure5.rendered(env, states[skill], picks).astype(np.float64)
+        assert ours.shape == video[picks].shape
+        errors = np.abs(ours - video[picks]).mean(axis=(1, 2, 3))
+        assert errors.max() < 4.0  # mp4 compression: about 3 of 255
+        assert np.abs(ours[-1] - video[-1]).mean() < np.abs(ours[-1] - video[0]).mean()
+    env.close()
 
 
 @pytest.mark.skipif(not gl_backend_works(), reason="no headless GL backend (MUJOCO_GL=egl or osmesa)")

@@ -1,0 +1,105 @@
+"""The README's and docs' result tables, in Markdown, from the studies' results files alone (no run folders): what
+a fresh clone prints is what the docs show.
+
+    python studies/tables.py navigation                       # Figure 4: SC and MI with 95% intervals over seeds
+    python studies/tables.py navigation --improvement         # ReST's probability of improvement, per maze
+    python studies/tables.py navigation --file results/navigation_10M.json
+    python studies/tables.py locomotion                       # Figure 6: x coverage and mean max |x| per robot
+
+A cell is the mean over seeds with its 95% percentile-bootstrap interval (studies/stats.py); bold marks the
+highest mean of a column.
+"""
+
+import json
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Literal, Optional
+
+import tyro
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+from studies.navigation import LABELS  # noqa: E402
+
+MAZE_ORDER = ("DoorMaze", "CenterMaze", "4RoomMaze", "9RoomMaze")
+METRICS = {"state_coverage": ("SC", 2), "mutual_information": ("MI (nats)", 2)}
+
+
+@dataclass
+class Args:
+    study: tyro.conf.Positional[Literal["navigation", "locomotion"]]
+    """which results file's table: navigation (results/navigation.json) or locomotion (results/locomotion.json)"""
+    file: Optional[str] = None
+    """another results file of the same study (e.g. results/navigation_10M.json)"""
+    improvement: bool = False
+    """navigation: ReST's probability of improvement over each algorithm (share of seed pairs it wins) instead"""
+
+
+def cell(stats, digits, best):
+    low, high = stats["ci95"]
+    mean = f"{stats['mean']:.{digits}f}"
+    return f"{f'**{mean}**' if best else mean} [{low:.{digits}f}, {high:.{digits}f}]"
+
+
+def markdown(header, rows):
+    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    return "\n".join(lines + ["| " + " | ".join(row) + " |" for row in rows])
+
+
+def navigation_table(report, metric):
+    """One metric of Figure 4: rows algorithms, columns mazes, each cell mean [95% interval] over seeds."""
+    table = report["aggregates"]
+    mazes = [m for m in MAZE_ORDER if m in table] + sorted(set(table) - set(MAZE_ORDER))
+    algos = [a for a in LABELS if any(a in table[m] for m in mazes)]
+    name, digits = METRICS[metric]
+    best = {m: max(table[m][a][metric]["mean"] for a in table[m]) for m in mazes}
+    rows = [[LABELS[a]] + [cell(table[m][a][metric], digits, table[m][a][metric]["mean"] == best[m])
+                           if a in table[m] else "" for m in mazes] for a in algos]
+    return markdown([name] + mazes, rows)
+
+
+def improvement_table(report):
+    """P(ReST > it) in SC and in MI, per maze and algorithm: 1 = ReST higher in every seed pair, 0.5 = a coin toss."""
+    table = report["aggregates"]
+    mazes = [m for m in MAZE_ORDER if m in table] + sorted(set(table) - set(MAZE_ORDER))
+    algos = [a for a in LABELS if a != "rest" and any(a in table[m] and "rest" in table[m] for m in mazes)]
+    rows = [[LABELS[a]] + [" / ".join(f"{table[m][a][metric]['rest_improvement_probability']:.2f}"
+                                      for metric in METRICS) if a in table[m] and "rest" in table[m] else ""
+                           for m in mazes] for a in algos]
+    return markdown(["P(ReST > it), SC / MI"] + mazes, rows)
+
+
+def locomotion_table(report):
+    """Per robot and algorithm: x coverage (1 m cells) and mean max |x| with intervals, forward/backward/in place."""
+    rows = []
+    for env_id, per_algo in report["summary"].items():
+        best = max(c["x_coverage"]["mean"] for c in per_algo.values())
+        for algo, c in per_algo.items():
+            rows.append([env_id, LABELS[algo], cell(c["x_coverage"], 1, c["x_coverage"]["mean"] == best),
+                         cell(c["mean_max_abs_x"], 2, False), f"{c['forward']} / {c['backward']} / {c['in_place']}",
+                         str(len(c["x_coverage"]["per_seed"]))])
+    return markdown(["robot", "algorithm", "x coverage (cells)", "mean max \\|x\\| (m)", "forward / backward / in place",
+                     "seeds"], rows)
+
+
+def main(args):
+    path = args.file or f"results/{args.study}.json"
+    try:
+        with open(path) as f:
+            report = json.load(f)
+    except (OSError, ValueError) as error:
+        print(f"tables.py: error: --file {path!r}: {error}", file=sys.stderr)
+        sys.exit(2)
+    if args.study == "locomotion":
+        print(locomotion_table(report))
+    elif args.improvement:
+        print(improvement_table(report))
+    else:
+        seeds = sorted({run["seed"] for run in report["runs"] if run["total_timesteps"] == report["total_timesteps"]})
+        print(f"{report['total_timesteps']:,} env steps, seeds {seeds}\n")
+        print(navigation_table(report, "state_coverage") + "\n\n" + navigation_table(report, "mutual_information"))
+
+
+if __name__ == "__main__":
+    main(tyro.cli(Args))

@@ -1,0 +1,70 @@
+"""Tests of studies/tables.py: the Markdown tables the README and docs take from the results files."""
+
+import json
+import os
+import subprocess
+import sys
+
+from studies import navigation, tables
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+
+
+def fake_run(maze, algo, seed, sc, mi):
+    return dict(maze=maze, algo=algo, seed=seed, total_timesteps=1000, state_coverage_repeats=[sc] * 3,
+                mutual_information_repeats=[mi] * 3)
+
+
+def navigation_report():
+    runs = [fake_run("9RoomMaze", "rest", 1, 0.6, 1.4), fake_run("9RoomMaze", "rest", 2, 0.8, 1.6),
+            fake_run("9RoomMaze", "diayn", 1, 0.3, 2.0), fake_run("9RoomMaze", "diayn", 2, 0.7, 2.2),
+            fake_run("DoorMaze", "diayn", 1, 0.5, 2.1)]
+    return dict(total_timesteps=1000, aggregates=navigation.aggregate(runs), runs=runs)
+
+
+def test_navigation_table_has_algorithms_as_rows_mazes_in_the_paper_s_order_and_the_best_mean_in_bold():
+    text = tables.navigation_table(navigation_report(), "state_coverage")
+    lines = text.splitlines()
+    assert lines[0] == "| SC | DoorMaze | 9RoomMaze |"  # the paper's maze order, not the file's
+    rest_row, diayn_row = lines[2].split(" | "), lines[3].split(" | ")
+    assert rest_row[0] == "| ReST" and rest_row[1] == ""  # ReST did not run on DoorMaze: an empty cell
+    low, high = navigation.aggregate([fake_run("9RoomMaze", "rest", s, v, 0) for s, v in ((1, 0.6), (2, 0.8))])[
+        "9RoomMaze"]["rest"]["state_coverage"]["ci95"]
+    assert rest_row[2] == f"**0.70** [{low:.2f}, {high:.2f}] |"  # 0.70 > DIAYN's 0.50
+    assert diayn_row[1] == "**0.50** [0.50, 0.50]" and diayn_row[2].startswith("0.50 [")
+    mi = tables.navigation_table(navigation_report(), "mutual_information").splitlines()
+    assert mi[3].split(" | ")[2].startswith("**2.10**")  # in MI DIAYN is the best
+
+
+def test_improvement_table_gives_the_share_of_seed_pairs_rest_wins():
+    lines = tables.improvement_table(navigation_report()).splitlines()
+    assert lines[0] == "| P(ReST > it), SC / MI | DoorMaze | 9RoomMaze |"
+    # SC: 0.6 > 0.3, 0.6 < 0.7, 0.8 > 0.3, 0.8 > 0.7 -> 3/4; MI: ReST lower in every pair -> 0
+    assert lines[2] == "| DIAYN |  | 0.75 / 0.00 |"
+
+
+def test_the_command_prints_the_file_s_tables_and_refuses_a_missing_file_in_one_line(tmp_path):
+    path = tmp_path / "navigation.json"
+    path.write_text(json.dumps(navigation_report()))
+    command = [sys.executable, os.path.join(ROOT, "studies", "tables.py"), "navigation", "--file", str(path)]
+    out = subprocess.run(command, capture_output=True, text=True, check=True).stdout
+    assert "1,000 env steps, seeds [1, 2]" in out and "| SC | DoorMaze | 9RoomMaze |" in out
+    assert "| MI (nats) | DoorMaze | 9RoomMaze |" in out
+    missing = subprocess.run(command[:-1] + [str(tmp_path / "none.json")], capture_output=True, text=True)
+    assert missing.returncode == 2 and len(missing.stderr.strip().splitlines()) == 1
+    assert "none.json" in missing.stderr
+
+
+def test_locomotion_table_reads_the_shipped_results_file():
+    with open(os.path.join(ROOT, "results", "locomotion.json")) as f:
+        report = json.load(f)
+    lines = tables.locomotion_table(report).splitlines()
+    cells = sum(len(per_algo) for per_algo in report["summary"].values())
+    assert len(lines) == 2 + cells
+    hopper = report["summary"]["Hopper-v4"]["rest"]
+    row = next(line for line in lines if line.startswith("| Hopper-v4 | ReST |"))
+    best = max(c["x_coverage"]["mean"] for c in report["summary"]["Hopper-v4"].values())
+    mean = f"{hopper['x_coverage']['mean']:.1f}"
+    assert f"{f'**{mean}**' if hopper['x_coverage']['mean'] == best else mean} [{hopper['x_coverage']['ci95'][0]:.1f}" \
+        in row
+    assert row.endswith(f"| {hopper['forward']} / {hopper['backward']} / {hopper['in_place']} | 3 |")
