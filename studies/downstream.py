@@ -5,6 +5,8 @@ at one env-step budget, in the mazes.
     python studies/downstream.py --runs rest=runs/navigation/9RoomMaze/rest/{seed} \
         diayn=runs/navigation/9RoomMaze/diayn/{seed}       # {seed}: controller seed s uses the run of seed s
     python studies/downstream.py --runs rest=runs/navigation/4RoomMaze/rest/1 --seeds 1 2 3 4 5
+    python studies/downstream.py --mazes 9RoomMaze 4RoomMaze --navigation rest diayn diayn-i dads-i rest-parallel
+                                                            # the navigation study's runs (trained where missing)
     python studies/downstream.py --mazes 9RoomMaze          # the baselines only: untrained skills, flat PPO
     python studies/downstream.py --runs ... --skip-existing # go on with a killed study
 
@@ -60,6 +62,7 @@ sys.path.insert(0, str(ROOT))
 import mazes  # noqa: E402
 import rest  # noqa: E402
 from runs import write_atomically  # noqa: E402
+from studies import navigation  # noqa: E402
 from studies.stats import interval  # noqa: E402
 
 RADIUS = 0.05  # choice 1
@@ -75,6 +78,13 @@ class Args:
     the folder is replaced by each seed; the maze is the run's --env-id"""
     mazes: tuple[Literal["DoorMaze", "CenterMaze", "4RoomMaze", "9RoomMaze"], ...] = ()
     """mazes to run the baselines on besides those of --runs (the baselines run on every maze)"""
+    navigation: tuple[Literal["rest", "diayn", "diayn-i", "dads", "dads-i", "rest-parallel"], ...] = ()
+    """algorithms whose skills are the navigation study's runs on every maze of --mazes
+    (runs/navigation/<maze>/<algo>/<seed>); a run that is not there is trained first, as studies/navigation.py
+    trains it, and recorded in results/navigation.json (so a fresh clone can go on with --skip-existing); not
+    beside a running navigation study, which writes that file too"""
+    navigation_timesteps: int = 2_000_000
+    """the budget of those runs (studies/navigation.py's --total-timesteps)"""
     seeds: tuple[int, ...] = (1, 2, 3)
     """seeds of every method (torch, the training goals, the evaluation's action noise)"""
     total_timesteps: int = 300_000
@@ -336,7 +346,8 @@ def settings_of(args, maze):
 
 def sources_per_maze(args):
     """maze name -> (Maze, env id, {method: folder template}), from --runs (each maze read from its run) and --mazes."""
-    table = {name: (mazes.MAZES[name], f"{name}-v0", {}) for name in args.mazes}
+    table = {name: (mazes.MAZES[name], f"{name}-v0", {algo: navigation.run_dir(name, algo, "{seed}")
+                                                        for algo in args.navigation}) for name in args.mazes}
     for pair in args.runs:
         name, _, template = pair.partition("=")
         if not name or not template or name in BASELINES:
@@ -350,6 +361,18 @@ def sources_per_maze(args):
     if not table:
         sys.exit("downstream.py: error: give --runs name=folder (and/or --mazes for the baselines alone)")
     return table
+
+
+def navigation_run(maze, algo, seed, args):
+    """Train the navigation study's run of maze x algo x seed where its folder holds no finished run, exactly as
+    `studies/navigation.py --skip-existing` would, and record it in its results file."""
+    study = navigation.Args(mazes=(maze,), algos=(algo,), seeds=(seed,), skip_existing=True,
+                            total_timesteps=args.navigation_timesteps)
+    result, reused = navigation.run_one(maze, algo, seed, study)
+    if result is None:
+        sys.exit(f"downstream.py: the navigation run {navigation.run_dir(maze, algo, seed)} failed (its stdout.log)")
+    if not reused:
+        navigation.record(navigation.entry_of((maze, algo, seed), result, study), study)
 
 
 def aggregate(entries):
@@ -418,6 +441,8 @@ def main(args):
                 if key in entries and entries[key]["skills"] == folder:
                     print(f"{maze_name} {method} seed {seed}: reused", flush=True)
                     continue
+                if method in args.navigation and maze_name in args.mazes:
+                    navigation_run(maze_name, method, seed, args)
                 entries[key] = entry = run_method(method, folder, seed, env_id, maze, goals, args)
                 write_report(path, report)  # each entry as soon as it finishes
                 print(f"{maze_name} {method} seed {seed}: success {entry['success']:.2f} after {entry['env_steps']} "

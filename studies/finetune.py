@@ -34,6 +34,7 @@ import tyro  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
+from runs import write_atomically  # noqa: E402
 from studies.navigation import rest_version  # noqa: E402
 from studies.stats import interval  # noqa: E402
 
@@ -138,9 +139,8 @@ def write_report(runs, args):
                           "intervals: 95% percentile bootstrap over seeds",
                   summary=summarise(runs, args), runs=sorted(runs, key=lambda r: (r["seed"], r["method"])))
     os.makedirs("results", exist_ok=True)
-    with open(results_path(args) + ".tmp", "w") as f:
-        json.dump(report, f, indent=1)
-    os.replace(results_path(args) + ".tmp", results_path(args))
+    text = json.dumps(report, indent=1).encode()
+    write_atomically(results_path(args), lambda f: f.write(text))
     return report
 
 

@@ -10,7 +10,7 @@ Runs go to runs/locomotion/<env>/<algo>/<seed> (log in stdout.log). Writes, in .
     locomotion.json                every run's eval.json numbers, and per robot and algorithm the mean and 95%
                                    bootstrap interval over seeds of x_coverage (xy_coverage) and the mean max |x|
     figure6.png                    x against time of every skill (x-y robots: y against x), rows robots, columns
-                                   algorithms, the first seed
+                                   algorithms, the first seed (figure6_<robots>.png for robots besides the three)
     checkpoints/<env>__<algo>/     the first seed's run for evaluation only (networks and normalisers, no
                                    optimiser state): `python rest.py --eval results/checkpoints/Hopper-v4__rest`
 """
@@ -41,6 +41,7 @@ sys.path.insert(0, str(ROOT))
 import rest  # noqa: E402
 from studies import cluster  # noqa: E402
 from studies.navigation import rest_version  # noqa: E402
+from runs import write_atomically  # noqa: E402
 from studies.stats import interval  # noqa: E402
 
 
@@ -92,6 +93,14 @@ def saved_entries():
 def key(entry):
     """What makes two entries the same run: robot, algorithm, seed, budget and the further rest.py flags."""
     return entry["env_id"], entry["algo"], entry["seed"], entry["total_timesteps"], entry["rest_args"]
+
+
+def figure_path(args):
+    """results/figure6.png for the paper's three robots; another set of robots (Ant-v5) gets its own figure,
+    results/figure6_<robots>.png, and leaves the paper's alone."""
+    if set(args.env_ids) <= set(Args.env_ids):
+        return "results/figure6.png"
+    return f"results/figure6_{'_'.join(e.split('-')[0].lower() for e in args.env_ids)}.png"
 
 
 def ships(args):
@@ -164,9 +173,8 @@ def write_report(runs, args, **extra):
                   summary=summarise([e for e in runs if key(e)[3:] == (args.total_timesteps, args.rest_args)]),
                   **extra, runs=runs)
     os.makedirs("results", exist_ok=True)
-    with open(RESULTS + ".tmp", "w") as f:
-        json.dump(report, f, indent=1)
-    os.replace(RESULTS + ".tmp", RESULTS)
+    text = json.dumps(report, indent=1).encode()
+    write_atomically(RESULTS, lambda f: f.write(text))
     return report
 
 
@@ -344,7 +352,7 @@ def main(args):
     folders = {pair: f for pair, f in folders.items() if os.path.isfile(os.path.join(f, "checkpoint.pt"))}
     if folders:
         plot_figure6({pair: trajectories(f) for pair, f in folders.items()}, args.env_ids, args.algos, first,
-                     "results/figure6.png")
+                     figure_path(args))
     with results_lock:  # every run recorded so far, these and any of other robots or seeds
         this = {(*spec, args.total_timesteps, args.rest_args) for spec in jobs}
         others = [e for e in saved_entries() if key(e) not in this]
@@ -362,7 +370,8 @@ def main(args):
     if len(versions) > 1:
         print(f"warning: the runs were trained by {len(versions)} versions of rest.py: {versions}", file=sys.stderr)
     print(f"{len(runs)} runs ({sum(r['reused'] for r in runs)} reused) in {report['wall_seconds'] / 60:.1f} min, "
-          f"{where}; wrote results/locomotion.json, results/figure6.png, results/checkpoints/")
+          f"{where}; wrote results/locomotion.json, {figure_path(args)}"
+          + (", results/checkpoints/" if ships(args) else ""))
     if failed:
         print(f"{len(failed)} runs failed: {failed}", file=sys.stderr)
         sys.exit(1)

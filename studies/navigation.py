@@ -47,6 +47,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 import mazes  # noqa: E402
 import rest  # noqa: E402
+from runs import write_atomically  # noqa: E402
 from studies import cluster  # noqa: E402
 from studies.stats import interval, probability_of_improvement  # noqa: E402
 
@@ -83,9 +84,10 @@ class Args:
     """your own mazes, JSON files (mazes.load_maze), run beside --mazes under their own names"""
     skip_existing: bool = False
     """reuse the runs of this budget in the results file (each is written there as soon as it finished, so an
-    interrupted study resumes, also from a fresh clone; the first seed's only where its run folder is there,
-    whose converged skills the figures draw), or a run folder whose eval.json is of the full budget; other runs
-    start afresh. The results file names the rest.py each run was started with"""
+    interrupted study resumes, also from a fresh clone), or a run folder whose eval.json is of the full budget;
+    other runs start afresh. The figures of converged skills are drawn from the first seed's run folders that are
+    there (a figure whose folders are all gone is left as it is). The results file names the rest.py each run was
+    started with"""
     name: str = "navigation"
     """the results file, results/<name>.json, and the prefix of the figures of another name (e.g.
     --name navigation_10M --total-timesteps 10000000 keeps the default study's files)"""
@@ -243,9 +245,8 @@ def entry_of(spec, result, args):
 
 
 def recorded_run(spec, args):
-    """With --skip-existing, the run's entry in the results file for this budget (the first seed's only where its
-    run folder is there too: the figures draw its converged skills); else None."""
-    if not args.skip_existing or (spec[2] == args.seeds[0] and finished_run(*spec, args) is None):
+    """With --skip-existing, the run's entry in the results file for this budget; else None."""
+    if not args.skip_existing:
         return None
     return next((e for e in saved_entries(args) if (e["maze"], e["algo"], e["seed"]) == spec
                  and e["total_timesteps"] == args.total_timesteps), None)
@@ -274,9 +275,8 @@ def write_report(runs, args, **extra):
                   runs=sorted(runs, key=lambda r: (r["total_timesteps"], r["seed"], r["maze"], list(ALGOS).index(
                       r["algo"]) if r["algo"] in ALGOS else 0)))
     os.makedirs("results", exist_ok=True)
-    with open(results_path(args) + ".tmp", "w") as f:
-        json.dump(report, f, indent=1)
-    os.replace(results_path(args) + ".tmp", results_path(args))
+    text = json.dumps(report, indent=1).encode()
+    write_atomically(results_path(args), lambda f: f.write(text))
     return report
 
 
@@ -522,7 +522,8 @@ def main(args):
         plot_curves(curves(runs), args.algos, f"results/{args.name}_curves.png")
     first_seed = args.seeds[0]
     for maze in table:
-        finished = {r["algo"]: r for r in runs if r["maze"] == maze and r["seed"] == first_seed}
+        finished = {r["algo"]: r for r in runs if r["maze"] == maze and r["seed"] == first_seed
+                    and os.path.isfile(os.path.join(r["run_dir"], "checkpoint.pt"))}  # a fresh clone has none
         algos = [a for a in args.algos if a in finished]
         if algos:
             plot_maze_skills(layouts[maze], algos, first_seed, finished, f"results/{prefix}{maze}.png")

@@ -40,6 +40,7 @@ import tyro
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 import rest  # noqa: E402
+from runs import write_atomically  # noqa: E402
 from studies import navigation  # noqa: E402
 from studies.stats import interval  # noqa: E402
 
@@ -196,9 +197,8 @@ def write_report(runs, args, **extra):
                                       if {"rest", "diayn"} <= per_grid.keys()},
                   **extra, runs=runs)
     os.makedirs("results", exist_ok=True)
-    with open(RESULTS + ".tmp", "w") as f:
-        json.dump(report, f, indent=1)
-    os.replace(RESULTS + ".tmp", RESULTS)
+    text = json.dumps(report, indent=1).encode()
+    write_atomically(RESULTS, lambda f: f.write(text))
     return report
 
 

@@ -177,3 +177,27 @@ def test_a_killed_study_keeps_its_finished_entries_and_goes_on_to_the_same_resul
     assert without_times(resumed["entries"]) == without_times(through["entries"])
     downstream.main(tyro.cli(downstream.Args, args=flags + ["--skip-existing", "--k", "5"]))  # other settings
     assert calls[4:] == ["tiny", "untrained", "flat"]
+
+
+def test_navigation_skills_are_trained_where_missing_recorded_and_then_reused(tmp_path, monkeypatch):
+    """--navigation: the skills are the navigation study's run; where its folder holds none, the run is trained as
+    studies/navigation.py trains it and recorded in results/navigation.json; an entry of the downstream file is
+    reused without the folder (a fresh clone)."""
+    flags = ["--mazes", "DoorMaze", "--navigation", "rest", "--navigation-timesteps", "38400", "--seeds", "1",
+             "--total-timesteps", "600", "--num-envs", "8", "--controller-steps", "3", "--flat-steps", "25",
+             "--eval-every", "300"]
+    monkeypatch.chdir(tmp_path)
+    downstream.main(tyro.cli(downstream.Args, args=flags))
+    folder = os.path.join("runs", "navigation", "DoorMaze", "rest", "1")
+    assert os.path.isfile(os.path.join(folder, "checkpoint.pt"))
+    [recorded] = read("results/navigation.json")["runs"]
+    assert (recorded["maze"], recorded["algo"], recorded["seed"], recorded["total_timesteps"]) == (
+        "DoorMaze", "rest", 1, 38400)
+    with open(os.path.join(folder, "eval.json")) as f:
+        assert recorded["state_coverage_repeats"] == json.load(f)["state_coverage_repeats"]
+    first = read("results/downstream_DoorMaze.json")["entries"]
+    assert first["rest/1"]["skills"] == folder and set(first) == {"rest/1", "untrained/1", "flat/1"}
+    os.rename("runs", "gone")
+    downstream.main(tyro.cli(downstream.Args, args=flags + ["--skip-existing"]))
+    assert not os.path.exists("runs") and without_times(read("results/downstream_DoorMaze.json")["entries"]) == \
+        without_times(first)

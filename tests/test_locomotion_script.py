@@ -87,3 +87,12 @@ def test_refuses_an_env_that_is_not_a_robot(tmp_path, env_id):
     done = subprocess.run([sys.executable, SCRIPT, "--env-ids", env_id], cwd=tmp_path, capture_output=True,
                           text=True, timeout=120)
     assert done.returncode != 0 and "Traceback" not in done.stderr and env_id in done.stderr
+
+
+def test_robots_besides_the_paper_s_three_get_their_own_figure_and_leave_figure_6_alone():
+    sys.path.insert(0, os.path.join(ROOT, "studies"))
+    import locomotion
+    assert locomotion.figure_path(locomotion.Args()) == "results/figure6.png"
+    assert locomotion.figure_path(locomotion.Args(env_ids=("Walker2d-v4",))) == "results/figure6.png"
+    assert locomotion.figure_path(locomotion.Args(env_ids=("Ant-v5",))) == "results/figure6_ant.png"
+    assert locomotion.figure_path(locomotion.Args(env_ids=("Ant-v5", "Hopper-v4"))) == "results/figure6_ant_hopper.png"

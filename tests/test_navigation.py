@@ -148,8 +148,9 @@ def test_a_maze_file_joins_the_study_under_its_own_name(tmp_path, monkeypatch):
 
 def test_every_finished_run_is_in_the_results_file_and_skip_existing_reuses_it_without_its_folder(tmp_path):
     """Issue 16, continuation: each run is written to results/<name>.json as soon as it finished; --skip-existing
-    reuses it from there (a fresh clone has no run folders), except a first seed's run whose folder is gone (the
-    figures draw its converged skills), which runs again. Another --name keeps the default study's file."""
+    reuses it from there (a fresh clone has no run folders); the figure of the first seed's converged skills is
+    drawn where its folders are, and left as it is where they are gone. Another --name keeps the default study's
+    file."""
     argv = [sys.executable, SCRIPT, "--mazes", "DoorMaze", "--algos", "rest", "--seeds", "1", "2",
             "--total-timesteps", "38400"]
 
@@ -167,9 +168,12 @@ def test_every_finished_run_is_in_the_results_file_and_skip_existing_reuses_it_w
     shutil.rmtree(tmp_path / "runs" / "navigation" / "DoorMaze" / "rest" / "2")
     again, reused = study("--skip-existing")
     assert sorted(reused) == ["DoorMaze rest seed 1", "DoorMaze rest seed 2"] and again["runs"] == first["runs"]
+    figure = tmp_path / "results" / "DoorMaze.png"
+    drawn = figure.stat().st_mtime_ns
     shutil.rmtree(tmp_path / "runs")
-    _, reused = study("--skip-existing")
-    assert reused == ["DoorMaze rest seed 2"]  # seed 1 ran again: its folder was gone
+    fresh, reused = study("--skip-existing")
+    assert sorted(reused) == ["DoorMaze rest seed 1", "DoorMaze rest seed 2"] and fresh["runs"] == first["runs"]
+    assert figure.stat().st_mtime_ns == drawn  # no folder of seed 1: its skills' figure is not drawn again
     other = subprocess.run(argv + ["--name", "navigation_other", "--seeds", "1"], capture_output=True, text=True,
                            cwd=tmp_path, timeout=300)
     assert other.returncode == 0 and (tmp_path / "results" / "navigation_other.json").is_file()

@@ -1,0 +1,212 @@
+"""Why does DIAYN go as far as ReST on HalfCheetah (the locomotion study) when it stands still on Hopper? Four
+explanations, each tested by changing one thing against the locomotion study's own runs (results/locomotion.json,
+rest.py's MuJoCo defaults, the same seeds):
+
+    termination  HopperNoTermination-v4 (studies/variants.py), ReST and DIAYN: Hopper whose episodes never end
+                 early, as HalfCheetah's never do. If falling (ending a low-reward episode) is what keeps DIAYN's
+                 Hopper skills standing, DIAYN's Hopper coverage rises towards ReST's here.
+    alpha        ReST on HalfCheetah-v4 at --alpha 1 and --alpha 100 (the default 10): does ReST's lead come back
+                 at another temperature of Eq. 7's soft minimum?
+    x_view       HalfCheetahXView-v4, ReST and DIAYN: the reward models see x 10 times beside the 17 joint entries.
+                 If ReST's RND novelty on HalfCheetah is about gaits more than places, weighing x raises ReST's
+                 coverage above DIAYN's.
+    budget       ReST and DIAYN on HalfCheetah-v4 for 3M env steps: does a gap open later?
+
+    python studies/halfcheetah.py                                 # every test, seeds 1-3
+    python studies/halfcheetah.py --tests termination --seeds 1 --skip-existing
+
+Each run is `python studies/variants.py ...` (rest.py with the variant robots registered) in its own process, in
+runs/halfcheetah/<test>/<arm>/<seed>. Each finished run is written at once to results/halfcheetah.json (its
+x_coverage, max |x| per skill, forward / backward / in-place counts); per test and arm the per-seed values, mean and
+95% bootstrap interval over seeds, beside the same for the control runs of the locomotion study.
+"""
+
+import json
+import os
+import shlex
+import shutil
+import subprocess
+import sys
+import threading
+import time
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Literal
+
+import numpy as np
+import tyro
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+from runs import write_atomically  # noqa: E402
+from studies.navigation import rest_version  # noqa: E402
+from studies.stats import interval  # noqa: E402
+
+# test: {arm: (env id, algorithm, further rest.py flags, env steps)}, and the locomotion study's robot it is set beside
+TESTS = {
+    "termination": ({"rest": ("HopperNoTermination-v4", "rest", (), 1_000_000),
+                     "diayn": ("HopperNoTermination-v4", "diayn", (), 1_000_000)}, "Hopper-v4"),
+    "alpha": ({"rest_alpha_1": ("HalfCheetah-v4", "rest", ("--alpha", "1"), 1_000_000),
+               "rest_alpha_100": ("HalfCheetah-v4", "rest", ("--alpha", "100"), 1_000_000)}, "HalfCheetah-v4"),
+    "x_view": ({"rest": ("HalfCheetahXView-v4", "rest", (), 1_000_000),
+                "diayn": ("HalfCheetahXView-v4", "diayn", (), 1_000_000)}, "HalfCheetah-v4"),
+    "budget": ({"rest_3M": ("HalfCheetah-v4", "rest", (), 3_000_000),
+                "diayn_3M": ("HalfCheetah-v4", "diayn", (), 3_000_000)}, "HalfCheetah-v4"),
+}
+TestName = Literal["termination", "alpha", "x_view", "budget"]
+RESULTS = "results/halfcheetah.json"
+CONTROLS = "results/locomotion.json"
+
+
+@dataclass
+class Args:
+    tests: tuple[TestName, ...] = ("termination", "x_view", "alpha", "budget")
+    seeds: tuple[int, ...] = (1, 2, 3)
+    workers: int = 2
+    """runs at once, one process per core"""
+    skip_existing: bool = False
+    """reuse the runs of these settings in the results file (a killed study goes on, also from a fresh clone)"""
+    scale: float = 1.0
+    """multiply every arm's env steps (a quick look: --scale 0.01); entries of other budgets are kept apart"""
+    rest_args: str = ""
+    """further rest.py flags for every run, as one string (entries of other flags are kept apart)"""
+
+
+results_lock = threading.Lock()
+
+
+def budget(arm_steps, args):
+    return max(1, int(arm_steps * args.scale))
+
+
+def saved_entries():
+    if not os.path.isfile(RESULTS):
+        return []
+    with open(RESULTS) as f:
+        return json.load(f)["runs"]
+
+
+def spec_of(entry):
+    return entry["test"], entry["arm"], entry["seed"], entry["total_timesteps"], entry["rest_args"]
+
+
+def run_one(test, arm, seed, args):
+    """(the run's entry, or None if it failed; whether it was reused)."""
+    env_id, algo, flags, steps = TESTS[test][0][arm]
+    wanted = (test, arm, seed, budget(steps, args), args.rest_args)
+    if args.skip_existing:
+        entry = next((e for e in saved_entries() if spec_of(e) == wanted), None)
+        if entry is not None:
+            return entry, True
+    run_dir = os.path.join("runs", "halfcheetah", test, arm, str(seed))
+    shutil.rmtree(run_dir, ignore_errors=True)
+    os.makedirs(run_dir)
+    command = [sys.executable, str(ROOT / "studies" / "variants.py"), "--env-id", env_id, "--algo", algo,
+               "--seed", str(seed), "--total-timesteps", str(wanted[3]), *flags, *shlex.split(args.rest_args),
+               "--runs-dir", os.path.dirname(run_dir), "--run-name", os.path.basename(run_dir)]
+    version, started = rest_version(), time.time()
+    with open(os.path.join(run_dir, "stdout.log"), "w") as log:
+        code = subprocess.run(command, stdout=log, stderr=subprocess.STDOUT,
+                              env={**os.environ, "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}).returncode
+    if code != 0:
+        with open(os.path.join(run_dir, "stdout.log")) as log:
+            print(f"FAILED {test} {arm} seed {seed} (exit {code}):\n{log.read()[-3000:]}", flush=True)
+        return None, False
+    with open(os.path.join(run_dir, "eval.json")) as f:
+        result = json.load(f)
+    entry = dict(zip(("test", "arm", "seed", "total_timesteps", "rest_args"), wanted), env_id=env_id, algo=algo,
+                 flags=list(flags), rest_py=version, seconds=time.time() - started,
+                 command=" ".join(["python", "studies/variants.py", *command[2:-4]]),
+                 **{key: result[key] for key in ("x_coverage", "max_abs_x", "final_x", "forward", "backward",
+                                                 "in_place")})
+    with results_lock:
+        write_report([e for e in saved_entries() if spec_of(e) != wanted] + [entry], args)
+    return entry, False
+
+
+def cell(runs):
+    return dict(seeds=[r["seed"] for r in runs], x_coverage=interval([r["x_coverage"] for r in runs]),
+                mean_max_abs_x=interval([float(np.mean(r["max_abs_x"])) for r in runs]),
+                **{key: int(sum(r[key] for r in runs)) for key in ("forward", "backward", "in_place")})
+
+
+def controls(env_id, seeds):
+    """The locomotion study's runs of env_id at rest.py's MuJoCo defaults, per algorithm, on these seeds."""
+    if not os.path.isfile(CONTROLS):
+        return {}
+    with open(CONTROLS) as f:
+        runs = [r for r in json.load(f)["runs"] if r["env_id"] == env_id and not r["rest_args"]
+                and r["total_timesteps"] == 1_000_000 and r["seed"] in seeds]
+    return {algo: cell([r for r in runs if r["algo"] == algo]) for algo in ("rest", "diayn")
+            if any(r["algo"] == algo for r in runs)}
+
+
+def summarise(runs, args):
+    table = {}
+    for test in args.tests:
+        arms, control_env = TESTS[test]
+        cells = {}
+        for arm, (_, _, _, steps) in arms.items():
+            here = sorted((r for r in runs if (r["test"], r["arm"], r["total_timesteps"], r["rest_args"]) ==
+                           (test, arm, budget(steps, args), args.rest_args)), key=lambda r: r["seed"])
+            if here:
+                cells[arm] = cell(here)
+        if cells:
+            seeds = sorted({s for c in cells.values() for s in c["seeds"]})
+            table[test] = dict(arms=cells, control_env=control_env, controls=controls(control_env, seeds))
+    return table
+
+
+def write_report(runs, args):
+    report = dict(command=" ".join(["python", "studies/halfcheetah.py", *sys.argv[1:]]),
+                  rest_py_versions=sorted({r["rest_py"] for r in runs}),
+                  metrics="x_coverage: distinct 1 m cells of floor(x) over 3 evaluation rollouts of every skill; "
+                          "mean_max_abs_x: the mean over skills of max |x|; forward / backward / in place: a skill's "
+                          "mean final x > 0.5 m, < -0.5 m, between (all seeds' skills); intervals: 95% percentile "
+                          "bootstrap over seeds; controls: the locomotion study's runs (results/locomotion.json)",
+                  summary=summarise(runs, args), runs=sorted(runs, key=lambda r: (r["test"], r["arm"], r["seed"])))
+    os.makedirs("results", exist_ok=True)
+    text = json.dumps(report, indent=1).encode()
+    write_atomically(RESULTS, lambda f: f.write(text))
+    return report
+
+
+def line(name, c):
+    cov, far = c["x_coverage"], c["mean_max_abs_x"]
+    return (f"  {name:<22}{cov['mean']:6.1f} [{cov['ci95'][0]:5.1f}, {cov['ci95'][1]:5.1f}]  {far['mean']:6.2f} "
+            f"[{far['ci95'][0]:5.2f}, {far['ci95'][1]:5.2f}]  {c['forward']}/{c['backward']}/{c['in_place']}"
+            f"  seeds {c['seeds']}")
+
+
+def main(args):
+    # seed after seed, the tests in the order given: a study stopped early has every test at its first seeds
+    jobs = [(test, arm, seed) for seed in args.seeds for test in args.tests for arm in TESTS[test][0]]
+    print(f"{len(jobs)} runs, {args.workers} at a time", flush=True)
+
+    def job(spec):
+        t0 = time.time()
+        entry, reused = run_one(*spec, args)
+        status = "failed" if entry is None else f"x_coverage {entry['x_coverage']}"
+        print(f"{' '.join(map(str, spec))}: {status} ({'reused' if reused else f'{time.time() - t0:.0f}s'})",
+              flush=True)
+        return entry
+
+    with ThreadPoolExecutor(args.workers) as pool:
+        entries = list(pool.map(job, jobs))
+    with results_lock:
+        report = write_report(saved_entries(), args)
+    print(f"\n{'':<24}{'x coverage (cells)':<22}{'mean max |x| (m)':<18}fwd/back/in place")
+    for test, row in report["summary"].items():
+        print(f"{test} (control: {row['control_env']}, the locomotion study)")
+        for arm, c in row["arms"].items():
+            print(line(arm, c))
+        for algo, c in row["controls"].items():
+            print(line(f"control {algo}", c))
+    print(f"wrote {RESULTS}")
+    if any(entry is None for entry in entries):
+        sys.exit(1)
+
+
+if __name__ == "__main__":
+    main(tyro.cli(Args))

@@ -1,0 +1,184 @@
+"""The PPO check: is the PPO inside rest.py sound? `rest.py --algo ppo` trains one policy on gym's own reward at
+CleanRL's `ppo_continuous_action` settings (1 env x 2,048 steps, 32 minibatches, 10 epochs, annealed learning rate,
+1M env steps), and its return is set beside the figures CleanRL publishes for the same robots.
+
+    python studies/ppo_check.py                                   # Hopper, HalfCheetah, Walker2d x seeds 1-3
+    python studies/ppo_check.py --env-ids HalfCheetah-v4 --seeds 1 --skip-existing
+
+Each run is rest.py in its own process (OMP_NUM_THREADS=1), in runs/ppo_check/<env>__<seed>. A run's training
+return is the mean episodic return (charts/episodic_return in its TensorBoard log) of its last 10 PPO iterations,
+as CleanRL's figures report the return of training episodes; its evaluation return is rest.py's final evaluation
+(3 rollouts, actions sampled). Writes, in ./results, ppo_check.json (each run as soon as it finished; per robot the
+per-seed values, mean and 95% bootstrap interval over seeds, and CleanRL's figure) and ppo_check.png (the training
+return against env steps, per robot, with CleanRL's mean +- std at 1M steps).
+"""
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+import threading
+import time
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")  # files only, no display
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+import tyro  # noqa: E402
+from tensorboard.backend.event_processing.event_accumulator import EventAccumulator  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+from runs import write_atomically  # noqa: E402
+from studies.navigation import rest_version  # noqa: E402
+from studies.stats import interval  # noqa: E402
+
+CLEANRL_SETTINGS = ["--algo", "ppo", "--anneal-lr", "--num-envs", "1", "--num-steps", "2048",
+                    "--num-minibatches", "32", "--update-epochs", "10"]
+# CleanRL's ppo_continuous_action.py, 1M steps, mean +- std over its 3 seeds (CleanRL's benchmark docs)
+CLEANRL = {"Hopper-v4": (2383, 272), "HalfCheetah-v4": (1443, 46), "Walker2d-v4": (2288, 572)}
+RESULTS = "results/ppo_check.json"
+
+
+@dataclass
+class Args:
+    env_ids: tuple[str, ...] = ("Hopper-v4", "HalfCheetah-v4", "Walker2d-v4")
+    seeds: tuple[int, ...] = (1, 2, 3)
+    total_timesteps: int = 1_000_000
+    """env steps of every run (CleanRL's budget)"""
+    workers: int = 2
+    """runs at once, one process per core"""
+    skip_existing: bool = False
+    """reuse the runs of these settings in the results file (a killed study goes on, also from a fresh clone)"""
+
+
+results_lock = threading.Lock()  # runs finishing in parallel threads each add their entry
+
+
+def saved_entries():
+    if not os.path.isfile(RESULTS):
+        return []
+    with open(RESULTS) as f:
+        return json.load(f)["runs"]
+
+
+def same(entry, env_id, seed, args):
+    return (entry["env_id"], entry["seed"], entry["total_timesteps"]) == (env_id, seed, args.total_timesteps)
+
+
+def training_returns(run_dir):
+    """(env steps, episodic return) of every PPO iteration, from the run's TensorBoard log."""
+    events = EventAccumulator(run_dir, size_guidance={"scalars": 0})
+    events.Reload()
+    points = events.Scalars("charts/episodic_return")
+    return [p.step for p in points], [p.value for p in points]
+
+
+def run_one(env_id, seed, args):
+    """(the run's entry, or None if it failed; whether it was reused)."""
+    if args.skip_existing:
+        entry = next((e for e in saved_entries() if same(e, env_id, seed, args)), None)
+        if entry is not None:
+            return entry, True
+    run_dir = os.path.join("runs", "ppo_check", f"{env_id}__{seed}")
+    shutil.rmtree(run_dir, ignore_errors=True)
+    os.makedirs(run_dir)
+    command = [sys.executable, str(ROOT / "rest.py"), "--env-id", env_id, *CLEANRL_SETTINGS, "--seed", str(seed),
+               "--total-timesteps", str(args.total_timesteps), "--runs-dir", os.path.dirname(run_dir),
+               "--run-name", os.path.basename(run_dir)]
+    version, started = rest_version(), time.time()
+    with open(os.path.join(run_dir, "stdout.log"), "w") as log:
+        code = subprocess.run(command, stdout=log, stderr=subprocess.STDOUT,
+                              env={**os.environ, "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}).returncode
+    if code != 0:
+        with open(os.path.join(run_dir, "stdout.log")) as log:
+            print(f"FAILED {env_id} seed {seed} (exit {code}):\n{log.read()[-3000:]}", flush=True)
+        return None, False
+    with open(os.path.join(run_dir, "eval.json")) as f:
+        result = json.load(f)
+    steps, returns = training_returns(run_dir)
+    finite = [r for r in returns if np.isfinite(r)]  # an iteration in which no episode ended has none
+    entry = dict(env_id=env_id, seed=seed, total_timesteps=args.total_timesteps, rest_py=version,
+                 command=" ".join(["python", "rest.py", *command[2:-4]]), seconds=time.time() - started,
+                 training_return=float(np.mean(finite[-10:])), eval_return=float(result["episodic_return"][0]),
+                 curve=dict(env_steps=steps, returns=[r if np.isfinite(r) else None for r in returns]))
+    with results_lock:
+        write_report([e for e in saved_entries() if not same(e, env_id, seed, args)] + [entry], args)
+    return entry, False
+
+
+def summarise(runs, args):
+    """Per robot: the training and evaluation return's per-seed values, mean and 95% interval; CleanRL's figure."""
+    table = {}
+    for env_id in dict.fromkeys(r["env_id"] for r in runs):
+        here = sorted((r for r in runs if r["env_id"] == env_id and r["total_timesteps"] == args.total_timesteps),
+                      key=lambda r: r["seed"])
+        if here:
+            table[env_id] = dict(seeds=[r["seed"] for r in here],
+                                 training_return=interval([r["training_return"] for r in here]),
+                                 eval_return=interval([r["eval_return"] for r in here]),
+                                 cleanrl=dict(zip(("mean", "std"), CLEANRL[env_id])) if env_id in CLEANRL else None)
+    return table
+
+
+def write_report(runs, args):
+    report = dict(command=" ".join(["python", "studies/ppo_check.py", *sys.argv[1:]]),
+                  rest_py_versions=sorted({r["rest_py"] for r in runs}),
+                  metrics="training_return: mean episodic return of a run's last 10 PPO iterations; eval_return: "
+                          "rest.py's final evaluation, 3 rollouts; intervals: 95% percentile bootstrap over seeds; "
+                          "cleanrl: CleanRL's ppo_continuous_action at 1M steps, mean and std over 3 seeds",
+                  summary=summarise(runs, args), runs=sorted(runs, key=lambda r: (r["env_id"], r["seed"])))
+    os.makedirs("results", exist_ok=True)
+    text = json.dumps(report, indent=1).encode()
+    write_atomically(RESULTS, lambda f: f.write(text))
+    return report
+
+
+def plot(runs, table, path):
+    fig, axes = plt.subplots(1, len(table), figsize=(4.2 * len(table), 3.4), squeeze=False, layout="constrained")
+    for ax, (env_id, cell) in zip(axes[0], table.items()):
+        for run in (r for r in runs if r["env_id"] == env_id and r["seed"] in cell["seeds"]):
+            steps = np.array(run["curve"]["env_steps"]) / 1e6
+            returns = np.array([np.nan if r is None else r for r in run["curve"]["returns"]])
+            ax.plot(steps, returns, lw=0.8, label=f"seed {run['seed']}")
+        if cell["cleanrl"]:
+            mean, std = cell["cleanrl"]["mean"], cell["cleanrl"]["std"]
+            ax.errorbar([1.0], [mean], [std], fmt="ks", ms=4, capsize=3, label="CleanRL, 1M steps")
+        ax.set(xlabel="env steps (millions)", ylabel="training episodic return", title=env_id)
+        ax.legend(fontsize=7)
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+
+
+def main(args):
+    jobs = [(env_id, seed) for seed in args.seeds for env_id in args.env_ids]
+
+    def job(spec):
+        entry, reused = run_one(*spec, args)
+        status = "failed" if entry is None else (f"training return {entry['training_return']:.0f}, "
+                                                 f"evaluation {entry['eval_return']:.0f}")
+        print(f"{spec[0]} seed {spec[1]}: {status}{' (reused)' if reused else ''}", flush=True)
+        return entry
+
+    with ThreadPoolExecutor(args.workers) as pool:
+        entries = list(pool.map(job, jobs))
+    with results_lock:
+        report = write_report(saved_entries(), args)
+    plot(report["runs"], report["summary"], RESULTS[:-len(".json")] + ".png")
+    for env_id, cell in report["summary"].items():
+        train, evaluation = cell["training_return"], cell["eval_return"]
+        reference = f"; CleanRL {cell['cleanrl']['mean']} +- {cell['cleanrl']['std']}" if cell["cleanrl"] else ""
+        print(f"{env_id}: training return {train['mean']:.0f} [{train['ci95'][0]:.0f}, {train['ci95'][1]:.0f}], "
+              f"evaluation {evaluation['mean']:.0f} [{evaluation['ci95'][0]:.0f}, {evaluation['ci95'][1]:.0f}] "
+              f"over seeds {cell['seeds']}{reference}")
+    if any(entry is None for entry in entries):
+        sys.exit(1)
+
+
+if __name__ == "__main__":
+    main(tyro.cli(Args))
