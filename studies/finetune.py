@@ -17,8 +17,6 @@ interval) and finetune_<env>.png (the mean curve per method, shaded its interval
 
 import json
 import os
-import shutil
-import subprocess
 import sys
 import threading
 from concurrent.futures import ThreadPoolExecutor
@@ -36,6 +34,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 from runs import write_atomically  # noqa: E402
 from studies.navigation import rest_version  # noqa: E402
+from studies.runner import run_afresh  # noqa: E402
 from studies.stats import interval  # noqa: E402
 
 
@@ -99,14 +98,7 @@ def run_one(method, seed, args):
             if all(entry[key] == value for key, value in wanted.items()):
                 return entry, True
     run_dir = os.path.join("runs", "finetune", args.env_id, method, str(seed))
-    shutil.rmtree(run_dir, ignore_errors=True)
-    os.makedirs(run_dir)
-    with open(os.path.join(run_dir, "stdout.log"), "w") as log:
-        code = subprocess.run(command(method, seed, args, run_dir), stdout=log, stderr=subprocess.STDOUT,
-                              env={**os.environ, "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}).returncode
-    if code != 0:
-        with open(os.path.join(run_dir, "stdout.log")) as log:
-            print(f"FAILED {method} seed {seed} (exit {code}):\n{log.read()[-3000:]}", flush=True)
+    if not run_afresh(command(method, seed, args, run_dir), run_dir, f"{method} seed {seed}"):
         return None, False
     with open(os.path.join(run_dir, "eval_history.jsonl")) as f:
         history = [json.loads(line) for line in f]

@@ -24,8 +24,6 @@ x_coverage, max |x| per skill, forward / backward / in-place counts); per test a
 import json
 import os
 import shlex
-import shutil
-import subprocess
 import sys
 import threading
 import time
@@ -41,6 +39,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 from runs import write_atomically  # noqa: E402
 from studies.navigation import rest_version  # noqa: E402
+from studies.runner import run_afresh  # noqa: E402
 from studies.stats import interval  # noqa: E402
 
 # test: {arm: (env id, algorithm, further rest.py flags, env steps)}, and the locomotion study's robot it is set beside
@@ -100,18 +99,11 @@ def run_one(test, arm, seed, args):
         if entry is not None:
             return entry, True
     run_dir = os.path.join("runs", "halfcheetah", test, arm, str(seed))
-    shutil.rmtree(run_dir, ignore_errors=True)
-    os.makedirs(run_dir)
     command = [sys.executable, str(ROOT / "studies" / "variants.py"), "--env-id", env_id, "--algo", algo,
                "--seed", str(seed), "--total-timesteps", str(wanted[3]), *flags, *shlex.split(args.rest_args),
                "--runs-dir", os.path.dirname(run_dir), "--run-name", os.path.basename(run_dir)]
     version, started = rest_version(), time.time()
-    with open(os.path.join(run_dir, "stdout.log"), "w") as log:
-        code = subprocess.run(command, stdout=log, stderr=subprocess.STDOUT,
-                              env={**os.environ, "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}).returncode
-    if code != 0:
-        with open(os.path.join(run_dir, "stdout.log")) as log:
-            print(f"FAILED {test} {arm} seed {seed} (exit {code}):\n{log.read()[-3000:]}", flush=True)
+    if not run_afresh(command, run_dir, f"{test} {arm} seed {seed}"):
         return None, False
     with open(os.path.join(run_dir, "eval.json")) as f:
         result = json.load(f)

@@ -15,8 +15,6 @@ return against env steps, per robot, with CleanRL's mean +- std at 1M steps).
 
 import json
 import os
-import shutil
-import subprocess
 import sys
 import threading
 import time
@@ -36,6 +34,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 from runs import write_atomically  # noqa: E402
 from studies.navigation import rest_version  # noqa: E402
+from studies.runner import run_afresh  # noqa: E402
 from studies.stats import interval  # noqa: E402
 
 CLEANRL_SETTINGS = ["--algo", "ppo", "--anneal-lr", "--num-envs", "1", "--num-steps", "2048",
@@ -86,18 +85,11 @@ def run_one(env_id, seed, args):
         if entry is not None:
             return entry, True
     run_dir = os.path.join("runs", "ppo_check", f"{env_id}__{seed}")
-    shutil.rmtree(run_dir, ignore_errors=True)
-    os.makedirs(run_dir)
     command = [sys.executable, str(ROOT / "rest.py"), "--env-id", env_id, *CLEANRL_SETTINGS, "--seed", str(seed),
                "--total-timesteps", str(args.total_timesteps), "--runs-dir", os.path.dirname(run_dir),
                "--run-name", os.path.basename(run_dir)]
     version, started = rest_version(), time.time()
-    with open(os.path.join(run_dir, "stdout.log"), "w") as log:
-        code = subprocess.run(command, stdout=log, stderr=subprocess.STDOUT,
-                              env={**os.environ, "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}).returncode
-    if code != 0:
-        with open(os.path.join(run_dir, "stdout.log")) as log:
-            print(f"FAILED {env_id} seed {seed} (exit {code}):\n{log.read()[-3000:]}", flush=True)
+    if not run_afresh(command, run_dir, f"{env_id} seed {seed}"):
         return None, False
     with open(os.path.join(run_dir, "eval.json")) as f:
         result = json.load(f)
