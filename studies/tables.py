@@ -79,8 +79,8 @@ def locomotion_table(report):
             rows.append([env_id, LABELS[algo], cell(c["x_coverage"], 1, c["x_coverage"]["mean"] == best),
                          cell(c["mean_max_abs_x"], 2, False), f"{c['forward']} / {c['backward']} / {c['in_place']}",
                          str(len(c["x_coverage"]["per_seed"]))])
-    return markdown(["robot", "algorithm", "x coverage (cells)", "mean max \\|x\\| (m)", "forward / backward / in place",
-                     "seeds"], rows)
+    return markdown(["robot", "algorithm", "x coverage (cells)", "mean max \\|x\\| (m)",
+                     "forward / backward / in place", "seeds"], rows)
 
 
 def main(args):
