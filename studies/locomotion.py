@@ -39,9 +39,9 @@ import tyro
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 import rest  # noqa: E402
+from runs import write_atomically  # noqa: E402
 from studies import cluster  # noqa: E402
 from studies.navigation import rest_version  # noqa: E402
-from runs import write_atomically  # noqa: E402
 from studies.stats import interval  # noqa: E402
 
 
