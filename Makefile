@@ -25,7 +25,7 @@ run: $(VENV)/.installed
 	$(PY) rest.py --env-id DoorMaze-v0
 
 test: $(VENV)/.notebooks $(VENV)/.ray
-	$(PY) -m pytest -q tests
+	$(PY) -m pytest -q -n auto --dist loadfile tests
 
 notebooks: $(VENV)/.notebooks
 	cd notebooks && ../$(VENV)/bin/jupyter lab --ServerApp.ip=127.0.0.1 --allow-root

@@ -11,7 +11,6 @@ import json
 import math
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import gymnasium as gym
@@ -437,18 +436,20 @@ OUT_OF_BOUNDS = {  # id: (argv, flag, value, valid range), as the one stderr lin
 
 @pytest.mark.parametrize("argv, flag, value, valid", OUT_OF_BOUNDS.values(), ids=list(OUT_OF_BOUNDS))
 def test_out_of_bounds_value_fails_at_once_with_one_line_naming_flag_value_and_range(argv, flag, value, valid,
-                                                                                      capsys):
-    """The module docstring's bounds: outside them, one stderr line naming flag, value and range, exit 2, < 1 s."""
-    started = time.perf_counter()
+                                                                                      capsys, monkeypatch):
+    """The module docstring's bounds: outside them, one stderr line naming flag, value and range, exit 2, before
+    any path is listed or any table is built (listing them fails the test here)."""
+    def listed(self):
+        raise AssertionError("the paths were listed before the value was refused")
+
+    monkeypatch.setattr(gridworld.GridWorld, "legal_paths", property(listed))
     with pytest.raises(SystemExit) as exit_info:
         gridworld.main(argv)
-    elapsed = time.perf_counter() - started
     captured = capsys.readouterr()
     assert exit_info.value.code == 2 and captured.out == ""
     assert captured.err.count("\n") == 1 and captured.err.startswith("gridworld.py: error: ")
     assert flag in captured.err and value in captured.err and valid in captured.err
     assert "Traceback" not in captured.err
-    assert elapsed < 1.0  # rejected before any path is listed or any table is built
 
 
 ISSUE_18 = ["alpha nan", "alpha inf", "rnd-error nan", "rnd-error inf", "huge grid", "path count explodes"]
@@ -516,23 +517,32 @@ def test_grid_size_is_bounded_by_max_states_in_the_world_and_its_env():
         gym.make("GridWorld-v0", rows=100000, cols=100000, horizon=2)
 
 
-def test_too_many_paths_fail_before_they_are_listed_and_the_offered_horizon_fits():
-    """The bound on paths: counted, not listed; the message's largest horizon has <= MAX_PATHS paths, one more not."""
-    started = time.perf_counter()
-    with pytest.raises(ValueError, match=r"horizon 1\.\.9 here") as too_many:
-        GridWorld(30, 30, 0, 40).num_paths
-    assert "over 1,000,000 legal paths" in str(too_many.value)
-    assert GridWorld(30, 30, 0, 9).num_paths <= gridworld.MAX_PATHS
-    with pytest.raises(ValueError, match=r"1\.\.9 here"):
-        GridWorld(30, 30, 0, 10).num_paths
-    with pytest.raises(ValueError, match="legal paths"):
-        train_parallel(GridWorld(30, 30, 0, 40), [tuple([0] * 41), tuple([0] * 41)])
-    with pytest.raises(ValueError, match="legal paths"):
-        train_rest(GridWorld(30, 30, 0, 40), [tuple([0] * 41), tuple([0] * 41)])
+def test_too_many_paths_fail_before_they_are_listed_and_the_offered_horizon_fits(monkeypatch):
+    """The bound on paths: counted, not listed (counting asks for a few thousand neighbour lists; listing over a
+    million paths would ask for a million, which fails the test here); the message's largest horizon has
+    <= MAX_PATHS paths, one more not."""
+    original, calls = GridWorld.neighbours, []
+
+    def counted(self, state):
+        calls.append(state)
+        assert len(calls) < 100_000, "the paths were listed, not counted"
+        return original(self, state)
+
+    with monkeypatch.context() as patch:
+        patch.setattr(GridWorld, "neighbours", counted)
+        with pytest.raises(ValueError, match=r"horizon 1\.\.9 here") as too_many:
+            GridWorld(30, 30, 0, 40).num_paths
+        assert "over 1,000,000 legal paths" in str(too_many.value)
+        assert GridWorld(30, 30, 0, 9).num_paths <= gridworld.MAX_PATHS
+        with pytest.raises(ValueError, match=r"1\.\.9 here"):
+            GridWorld(30, 30, 0, 10).num_paths
+        with pytest.raises(ValueError, match="legal paths"):
+            train_parallel(GridWorld(30, 30, 0, 40), [tuple([0] * 41), tuple([0] * 41)])
+        with pytest.raises(ValueError, match="legal paths"):
+            train_rest(GridWorld(30, 30, 0, 40), [tuple([0] * 41), tuple([0] * 41)])
     with pytest.raises(ValueError, match="MAX_HORIZON"):
         GridWorld(1, 1, 0, gridworld.MAX_HORIZON + 1).legal_paths
     assert GridWorld(1, 1, 0, gridworld.MAX_HORIZON).legal_paths.shape == (1, gridworld.MAX_HORIZON + 1)
-    assert time.perf_counter() - started < 1.0
 
 
 @RANDOM

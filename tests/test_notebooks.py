@@ -233,7 +233,7 @@ NOT_OUTPUTS = {
     ("03_locomotion.ipynb", "1,280"): "the small budget's steps, printed only when run at the small budget",
     ("03_locomotion.ipynb", "90,112"): "the fallback training's steps, printed only when the saved runs are missing",
     ("03_locomotion.ipynb", "1%"): "the saved runs' steps against the authors' 100M, a ratio stated in the text",
-    ("03_locomotion.ipynb", "2,101"): "the return of rest.py --algo ppo on Hopper, from docs/results.md",
+    ("03_locomotion.ipynb", "2,458"): "the return of rest.py --algo ppo on Hopper, from docs/results.md",
     ("03_locomotion.ipynb", "2,383"): "CleanRL's PPO return on Hopper, from its published results",
 }
 

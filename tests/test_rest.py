@@ -14,6 +14,7 @@ from hypothesis import strategies as st
 
 import rest
 import runs
+from cli import refused_in_process
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
@@ -300,15 +301,19 @@ def run_cli(*argv, cwd=ROOT):
     (["--resume", "/no/such/run"], ["/no/such/run"]),
     (["--eval", "/no/such/run"], ["/no/such/run"]),
 ])
-def test_bad_input_gets_one_clear_line_and_exit_2(argv, words):
-    """Bad input: one line naming the bad value, exit status 2, never a traceback."""
-    result = run_cli(*argv)
-    assert result.returncode == 2
-    assert "Traceback" not in result.stderr
-    lines = [line for line in result.stderr.splitlines() if line.strip()]
-    assert len(lines) == 1, result.stderr
+def test_bad_input_gets_one_clear_line_and_exit_2(argv, words, capsys, monkeypatch):
+    """Bad input: one line naming the bad value, exit status 2, never a traceback (rest.py's command line in this
+    process, tests/cli.py; the tests below and tests/test_run_folders.py start the command itself)."""
+    line = refused_in_process(capsys, monkeypatch, *argv)
     for word in words:
-        assert word in lines[0]
+        assert word in line
+
+
+def test_bad_input_to_the_command_itself_gets_one_clear_line_and_exit_2():
+    result = run_cli("--alpha", "-3")
+    assert result.returncode == 2 and "Traceback" not in result.stderr
+    lines = [line for line in result.stderr.splitlines() if line.strip()]
+    assert len(lines) == 1 and "--alpha" in lines[0] and "-3" in lines[0], result.stderr
 
 
 def test_unknown_choice_is_refused_by_the_parser_naming_it():

@@ -2,7 +2,6 @@
 with its last good checkpoint, and run folders are locked, named safely, written atomically and
 read back with one clear line for anything wrong."""
 
-import concurrent.futures
 import json
 import os
 import random
@@ -20,6 +19,7 @@ import torch
 
 import rest
 import runs
+from cli import refused_in_process
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 PNG_START, PNG_END = b"\x89PNG\r\n\x1a\n", b"IEND\xaeB`\x82"
@@ -131,36 +131,35 @@ REFUSED = [out_of_range(flag, value) for flag, value in [
                                                        str(runs.MAX_ROLLOUT)], None)]
 
 
-@pytest.fixture(scope="module")
-def refusals(tmp_path_factory):
-    """Every command line of REFUSED, run at once on all cores (each is a fresh Python; importing torch is
-    most of its time): argv -> (result, seconds, the folder it ran in)."""
-    folders = [tmp_path_factory.mktemp("refused") for _ in REFUSED]
-
-    def attempt(argv, folder):
-        started = time.time()
-        result = run_cli(*argv, "--runs-dir", str(folder / "runs"), cwd=folder)
-        return result, time.time() - started, folder
-
-    with concurrent.futures.ThreadPoolExecutor(os.cpu_count() or 1) as pool:
-        outcomes = pool.map(attempt, [argv for argv, _, _ in REFUSED], folders)
-        return {tuple(argv): outcome for (argv, _, _), outcome in zip(REFUSED, outcomes)}
-
-
-@pytest.mark.parametrize("argv, words, bounds", REFUSED, ids=[" ".join(argv) for argv, _, _ in REFUSED])
-def test_bad_values_and_huge_sizes_are_refused_with_one_line_before_anything_runs(refusals, argv, words, bounds):
-    """Issue 18, values: a non-finite, out-of-range or far too large value exits 2 with one line naming it (and
-    the range of a single value), before any run folder exists (a size that got through would allocate or
-    train for minutes instead)."""
-    result, seconds, folder = refusals[tuple(argv)]
-    line = refused_cli(result)
+def assert_names_the_value(line, words, bounds):
     for word in words:
         assert word in line
     if bounds:  # the range as "[low, high]" or "(low, high]", in any number format
         low, high = re.search(r"[\[(]([^,]+), ([^\]]+)\]", line).groups()
         assert (float(low), float(high)) == bounds
-    assert os.listdir(folder) == []  # no run folder, nothing else either
-    assert seconds < 20
+
+
+@pytest.mark.parametrize("argv, words, bounds", REFUSED, ids=[" ".join(argv) for argv, _, _ in REFUSED])
+def test_bad_values_and_huge_sizes_are_refused_with_one_line_before_anything_runs(tmp_path, capsys, monkeypatch, argv,
+                                                                                 words, bounds):
+    """Issue 18, values: a non-finite, out-of-range or far too large value exits 2 with one line naming it (and
+    the range of a single value), before any run folder is opened (a size that got through would allocate or
+    train for minutes instead). In this process (tests/cli.py); the next test runs some as the command itself."""
+    line = refused_in_process(capsys, monkeypatch, *argv, "--runs-dir", str(tmp_path / "runs"))
+    assert_names_the_value(line, words, bounds)
+    assert os.listdir(tmp_path) == []  # no run folder, nothing else either
+
+
+AS_COMMANDS = [REFUSED[0], *REFUSED[-2:]]  # one value and both size products
+
+
+@pytest.mark.parametrize("argv, words, bounds", AS_COMMANDS, ids=[" ".join(argv) for argv, _, _ in AS_COMMANDS])
+def test_the_command_itself_refuses_them_with_one_line_and_no_traceback(tmp_path, argv, words, bounds):
+    """The same refusals from `python rest.py ...` in a process of its own: exit status 2, one line, no traceback,
+    nothing written."""
+    line = refused_cli(run_cli(*argv, "--runs-dir", str(tmp_path / "runs"), cwd=tmp_path))
+    assert_names_the_value(line, words, bounds)
+    assert os.listdir(tmp_path) == []
 
 
 def test_largest_numpy_seed_is_accepted():
@@ -269,11 +268,9 @@ def test_second_process_on_a_run_folder_is_refused_at_once_and_the_lock_goes_wit
     first = start_cli(*flags, cwd=tmp_path, log=tmp_path / "first.log")
     try:
         wait_for(lambda: os.path.exists(folder / "checkpoint.pt"), first, tmp_path / "first.log")
-        started = time.time()
         second = run_cli(*flags, cwd=tmp_path)
         assert "in use" in refused_cli(second)
-        assert time.time() - started < 20
-        assert first.poll() is None  # the first held its lock all along
+        assert first.poll() is None  # the first held its lock all along: the second did not wait for it
     finally:
         stop(first)
     assert not os.path.exists(folder / "eval.json")

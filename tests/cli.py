@@ -1,0 +1,28 @@
+"""rest.py's command line run inside the test's own process: the line under rest.py's `if __name__ == "__main__":`,
+so that a table of refused values costs milliseconds a row instead of a fresh Python importing torch. A few tests of
+each kind still start the real process, to show that the command itself exits with status 2 and no traceback."""
+
+import sys
+
+import pytest
+import tyro
+
+import rest
+
+
+def refused_in_process(capsys, monkeypatch, *argv):
+    """`python rest.py *argv` in this process, refused before any run folder is opened: exit status 2 and one line
+    on stderr (returned). A command that gets past the checks fails the test instead of starting a run."""
+    def opened(*args, **kwargs):
+        raise AssertionError(f"rest.py {' '.join(argv)} got past its checks and opened a run folder")
+
+    monkeypatch.setattr(rest, "open_run_folder", opened)
+    monkeypatch.setattr(sys, "argv", ["rest.py", *argv])
+    capsys.readouterr()
+    with pytest.raises(SystemExit) as exit:
+        rest.main(tyro.cli(rest.Args, args=list(argv)), given=rest.typed_flags(list(argv), rest.Args.__annotations__))
+    err = capsys.readouterr().err
+    assert exit.value.code == 2, err
+    lines = [line for line in err.splitlines() if line.strip()]
+    assert len(lines) == 1, err
+    return lines[0]
