@@ -10,13 +10,13 @@ import tyro
 import rest
 
 
-def refused_in_process(capsys, monkeypatch, *argv):
-    """`python rest.py *argv` in this process, refused before any run folder is opened: exit status 2 and one line
-    on stderr (returned). A command that gets past the checks fails the test instead of starting a run."""
-    def opened(*args, **kwargs):
-        raise AssertionError(f"rest.py {' '.join(argv)} got past its checks and opened a run folder")
+def refused_in_process(capsys, monkeypatch, *argv, before="open_run_folder"):
+    """`python rest.py *argv` in this process, refused before rest.py calls `before` (opening the run folder, or
+    "train"): exit status 2 and one line on stderr (returned). A command that gets that far fails the test instead."""
+    def reached(*args, **kwargs):
+        raise AssertionError(f"rest.py {' '.join(argv)} got past its checks to {before}")
 
-    monkeypatch.setattr(rest, "open_run_folder", opened)
+    monkeypatch.setattr(rest, before, reached)
     monkeypatch.setattr(sys, "argv", ["rest.py", *argv])
     capsys.readouterr()
     with pytest.raises(SystemExit) as exit:

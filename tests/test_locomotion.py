@@ -12,6 +12,7 @@ import pytest
 import torch
 
 import rest
+from cli import refused_in_process
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
@@ -189,7 +190,7 @@ def test_init_from_starts_ppo_from_exactly_the_saved_skill(tmp_path, algo):
     assert len(result["episodic_return"]) == 1  # the fine-tuning trains and evaluates
 
 
-def test_init_from_refuses_what_does_not_fit(tmp_path):
+def test_init_from_refuses_what_does_not_fit(tmp_path, capsys, monkeypatch):
     """Issue 15: --init-from only for --algo ppo, and only a skill the run has, of the same env and width."""
     source = tiny_args(tmp_path, "Hopper-v4", num_skills=2, run_name="source")
     rest.main(source)
@@ -198,11 +199,7 @@ def test_init_from_refuses_what_does_not_fit(tmp_path):
                         (["--algo", "ppo", "--env-id", "Walker2d-v4"], "Walker2d-v4"),
                         (["--algo", "ppo", "--hidden", "32"], "--hidden 32")):
         argv = ["--env-id", "Hopper-v4", "--init-from", folder, "--runs-dir", str(tmp_path), *flags]
-        done = subprocess.run([sys.executable, os.path.join(ROOT, "rest.py"), *argv], capture_output=True,
-                              text=True, cwd=tmp_path, timeout=120)
-        errors = [line for line in done.stderr.splitlines() if "rest.py: error:" in line]  # (and gym's v4 warning)
-        assert done.returncode == 2 and len(errors) == 1 and "Traceback" not in done.stderr, done.stderr
-        assert word in errors[0]
+        assert word in refused_in_process(capsys, monkeypatch, *argv, before="train")  # the command, in-process
 
 
 def test_loading_a_run_leaves_the_callers_random_state_and_the_x_figure_draws_lines(tmp_path):

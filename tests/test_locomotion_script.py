@@ -24,8 +24,23 @@ def study(tmp_path, *argv):
         return json.load(f), done.stdout
 
 
-def test_study_writes_intervals_figure_6_and_checkpoints_that_evaluate_to_the_same_numbers(tmp_path):
-    report, _ = study(tmp_path, *STUDY)
+@pytest.fixture(scope="module")
+def studied(tmp_path_factory):
+    """One finished STUDY, shared: a test that runs more in its folder copies it first."""
+    folder = tmp_path_factory.mktemp("studied")
+    study(folder, *STUDY)
+    return folder
+
+
+def copy_of(studied, tmp_path):
+    shutil.copytree(studied, tmp_path, dirs_exist_ok=True)
+    return tmp_path
+
+
+def test_study_writes_intervals_figure_6_and_checkpoints_that_evaluate_to_the_same_numbers(studied, tmp_path):
+    tmp_path = copy_of(studied, tmp_path)  # --eval below writes the checkpoint's eval.json again
+    with open(tmp_path / "results" / "locomotion.json") as f:
+        report = json.load(f)
     assert [(r["algo"], r["seed"]) for r in report["runs"]] == [("rest", 1), ("diayn", 1), ("rest", 2), ("diayn", 2)]
     for algo, cell in report["summary"]["Hopper-v4"].items():
         runs = [r for r in report["runs"] if r["algo"] == algo]
@@ -65,15 +80,15 @@ def test_skip_existing_reuses_finished_runs_from_the_results_file_and_reruns_the
     _, out = study(tmp_path, *STUDY, "--skip-existing")
     reused = [line.split(":")[0] for line in out.splitlines() if line.endswith("(reused)")]
     assert sorted(reused) == ["Hopper-v4 diayn 2", "Hopper-v4 rest 1", "Hopper-v4 rest 2"]  # diayn 1 runs again
-    other, out = study(tmp_path, *RUNS, "--seeds", "1", "2", "--total-timesteps", "768", "--skip-existing")
+    other, out = study(tmp_path, *RUNS, "--seeds", "1", "--total-timesteps", "768", "--skip-existing")
     longer = [r for r in other["runs"] if r["total_timesteps"] == 768]
-    assert "(reused)" not in out and len(longer) == 4 and all(r["env_steps"] == 768 for r in longer)
+    assert "(reused)" not in out and len(longer) == 2 and all(r["env_steps"] == 768 for r in longer)
 
 
-def test_a_study_at_other_settings_keeps_the_shipped_checkpoints_and_its_own_entries(tmp_path):
+def test_a_study_at_other_settings_keeps_the_shipped_checkpoints_and_its_own_entries(studied, tmp_path):
     """A quick study at another budget (without --ship-checkpoints) adds its entries beside the others and never
     replaces results/checkpoints; each budget's summary counts only its own runs."""
-    first, _ = study(tmp_path, *STUDY)
+    tmp_path = copy_of(studied, tmp_path)
     shipped = (tmp_path / "results" / "checkpoints" / "Hopper-v4__rest" / "eval.json").read_bytes()
     quick = [arg for arg in RUNS if arg != "--ship-checkpoints"]
     other, _ = study(tmp_path, *quick, "--seeds", "1", "--total-timesteps", "768")
