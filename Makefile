@@ -1,7 +1,8 @@
 # Three entry points: `make run` (the main job), `make test` (the whole suite) and `make notebooks`
 # (JupyterLab on the classroom notebooks). Each creates .venv from the pinned requirements on first use;
 # `make test` and `make notebooks` add the notebooks' extra (requirements-notebooks.txt: JupyterLab);
-# `make test` also adds the cluster extra (requirements-ray.txt: Ray, for the studies' --ray-address).
+# `make test` also adds the cluster extra (requirements-ray.txt: Ray, for the studies' --ray-address), and runs
+# the suite on every core (pytest-xdist: one test file per worker, so a file's shared fixtures are built once).
 PYTHON ?= python3
 VENV := .venv
 PY := $(VENV)/bin/python

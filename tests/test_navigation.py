@@ -146,19 +146,21 @@ def test_a_maze_file_joins_the_study_under_its_own_name(tmp_path, monkeypatch):
     assert exit_status.value.code == 2
 
 
-def test_every_finished_run_is_in_the_results_file_and_skip_existing_reuses_it_without_its_folder(tmp_path):
+def test_every_finished_run_is_in_the_results_file_and_skip_existing_reuses_it_without_its_folder(tmp_path,
+                                                                                                 monkeypatch, capsys):
     """Issue 16, continuation: each run is written to results/<name>.json as soon as it finished; --skip-existing
     reuses it from there (a fresh clone has no run folders); the figure of the first seed's converged skills is
     drawn where its folders are, and left as it is where they are gone. Another --name keeps the default study's
-    file."""
-    argv = [sys.executable, SCRIPT, "--mazes", "DoorMaze", "--algos", "rest", "--seeds", "1", "2",
-            "--total-timesteps", "38400"]
+    file. (The study's main() in this process; its runs are rest.py processes, as from the command line.)"""
+    monkeypatch.chdir(tmp_path)
+    study_of = dict(mazes=("DoorMaze",), algos=("rest",), seeds=(1, 2), total_timesteps=38400)
 
-    def study(*extra):
-        result = subprocess.run(argv + list(extra), capture_output=True, text=True, cwd=tmp_path, timeout=300)
-        assert result.returncode == 0, result.stdout + result.stderr
+    def study(**changes):
+        capsys.readouterr()
+        navigation.main(navigation.Args(**{**study_of, **changes}))
         with open(tmp_path / "results" / "navigation.json") as f:
-            return json.load(f), [line.split(":")[0] for line in result.stdout.splitlines() if "(reused)" in line]
+            out = capsys.readouterr().out
+            return json.load(f), [line.split(":")[0] for line in out.splitlines() if "(reused)" in line]
 
     os.makedirs(tmp_path / "results")
     with open(tmp_path / "results" / "navigation.json", "w") as f:  # an older navigation.py's file: no history
@@ -166,16 +168,15 @@ def test_every_finished_run_is_in_the_results_file_and_skip_existing_reuses_it_w
     first, _ = study()
     assert [(r["seed"], len(r["history"])) for r in first["runs"]] == [(1, 1), (2, 1)]  # one evaluation each
     shutil.rmtree(tmp_path / "runs" / "navigation" / "DoorMaze" / "rest" / "2")
-    again, reused = study("--skip-existing")
+    again, reused = study(skip_existing=True)
     assert sorted(reused) == ["DoorMaze rest seed 1", "DoorMaze rest seed 2"] and again["runs"] == first["runs"]
     figure = tmp_path / "results" / "DoorMaze.png"
     drawn = figure.stat().st_mtime_ns
     shutil.rmtree(tmp_path / "runs")
-    fresh, reused = study("--skip-existing")
+    fresh, reused = study(skip_existing=True)
     assert sorted(reused) == ["DoorMaze rest seed 1", "DoorMaze rest seed 2"] and fresh["runs"] == first["runs"]
     assert figure.stat().st_mtime_ns == drawn  # no folder of seed 1: its skills' figure is not drawn again
-    other = subprocess.run(argv + ["--name", "navigation_other", "--seeds", "1"], capture_output=True, text=True,
-                           cwd=tmp_path, timeout=300)
-    assert other.returncode == 0 and (tmp_path / "results" / "navigation_other.json").is_file()
+    study(name="navigation_other", seeds=(1,))
+    assert (tmp_path / "results" / "navigation_other.json").is_file()
     with open(tmp_path / "results" / "navigation.json") as f:
         assert len(json.load(f)["runs"]) == 2
