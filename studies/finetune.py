@@ -19,7 +19,6 @@ import json
 import os
 import sys
 import threading
-from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -34,7 +33,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 from runs import write_atomically  # noqa: E402
 from studies.navigation import rest_version  # noqa: E402
-from studies.runner import run_afresh  # noqa: E402
+from studies.runner import run_afresh, run_jobs  # noqa: E402
 from studies.stats import interval  # noqa: E402
 
 
@@ -164,8 +163,7 @@ def main(args):
         print(f"{spec[0]} seed {spec[1]}: {status}{' (reused)' if reused else ''}", flush=True)
         return entry
 
-    with ThreadPoolExecutor(args.workers) as pool:
-        entries = list(pool.map(job, jobs))
+    entries = run_jobs(jobs, job, args.workers)
     with results_lock:
         report = write_report(saved_entries(args), args)
     plot(report["summary"], args, results_path(args)[:-len(".json")] + ".png")

@@ -27,7 +27,6 @@ import shlex
 import sys
 import threading
 import time
-from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Literal
@@ -39,7 +38,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 from runs import write_atomically  # noqa: E402
 from studies.navigation import rest_version  # noqa: E402
-from studies.runner import run_afresh  # noqa: E402
+from studies.runner import run_afresh, run_jobs  # noqa: E402
 from studies.stats import interval  # noqa: E402
 
 # test: {arm: (env id, algorithm, further rest.py flags, env steps)}, and the locomotion study's robot it is set beside
@@ -184,8 +183,7 @@ def main(args):
               flush=True)
         return entry
 
-    with ThreadPoolExecutor(args.workers) as pool:
-        entries = list(pool.map(job, jobs))
+    entries = run_jobs(jobs, job, args.workers)
     with results_lock:
         report = write_report(saved_entries(), args)
     print(f"\n{'':<24}{'x coverage (cells)':<22}{'mean max |x| (m)':<18}fwd/back/in place")

@@ -23,7 +23,6 @@ import subprocess
 import sys
 import threading
 import time
-from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Literal, Optional
@@ -42,6 +41,7 @@ import rest  # noqa: E402
 from runs import write_atomically  # noqa: E402
 from studies import cluster  # noqa: E402
 from studies.navigation import rest_version  # noqa: E402
+from studies.runner import finished_and_failed, reporting, run_jobs  # noqa: E402
 from studies.stats import interval  # noqa: E402
 
 
@@ -329,23 +329,11 @@ def main(args):
     where = f"on the Ray cluster at {args.ray_address}" if args.ray_address else f"{args.workers} at a time"
     print(f"{len(jobs)} runs of {args.total_timesteps:,} env steps, {where}", flush=True)
 
-    def job(spec):
-        t0 = time.time()
-        result, reused = run_one(spec, args)
-        print(status_line(spec, result, "reused" if reused else f"{time.time() - t0:.0f}s"), end="", flush=True)
-        return result, reused
-
     if args.ray_address is None:
-        with ThreadPoolExecutor(args.workers) as pool:
-            results = list(pool.map(job, jobs))
+        results = run_jobs(jobs, reporting(lambda spec: run_one(spec, args), status_line), args.workers)
     else:
         results = run_on_ray(jobs, args)
-    runs, failed = [], []
-    for spec, (entry, reused) in zip(jobs, results):
-        if entry is None:
-            failed.append(dict(zip(("env_id", "algo", "seed"), spec)))
-        else:
-            runs.append(dict(entry, reused=reused))
+    runs, failed = finished_and_failed(jobs, results, ("env_id", "algo", "seed"))
     first = args.seeds[0]
     folders = {(r["env_id"], r["algo"]): checkpoint_dir(r["env_id"], r["algo"]) if ships(args) else
                run_dir(r["env_id"], r["algo"], first) for r in runs if r["seed"] == first}  # Figure 6's runs

@@ -30,7 +30,6 @@ import subprocess
 import sys
 import threading
 import time
-from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Literal, Optional
@@ -49,6 +48,7 @@ import mazes  # noqa: E402
 import rest  # noqa: E402
 from runs import write_atomically  # noqa: E402
 from studies import cluster  # noqa: E402
+from studies.runner import finished_and_failed, reporting, run_jobs  # noqa: E402
 from studies.stats import interval, probability_of_improvement  # noqa: E402
 
 # The compared algorithms, as rest.py flags (--skill-nets spelled out, whatever rest.py's default).
@@ -483,30 +483,21 @@ def main(args):
     where = f"on the Ray cluster at {args.ray_address}" if args.ray_address else f"{args.workers} at a time"
     print(f"{len(jobs)} runs of {args.total_timesteps:,} env steps, {where}", flush=True)
 
-    def job(spec):
-        t0 = time.time()
+    def run(spec):
         entry = recorded_run(spec, args)
         if entry is not None:
-            print(status_line(spec, entry, "reused"), end="", flush=True)
             return entry, True
         result, reused = run_one(*spec, args)
         if result is not None:
             entry = entry_of(spec, result, args)
             record(entry, args)
-        print(status_line(spec, result, "reused" if reused else f"{time.time() - t0:.0f}s"), end="", flush=True)
         return entry, reused
 
     if args.ray_address is None:
-        with ThreadPoolExecutor(args.workers) as pool:
-            results = list(pool.map(job, jobs))
+        results = run_jobs(jobs, reporting(run, status_line), args.workers)
     else:
         results = run_on_ray(jobs, args)
-    runs, failed = [], []
-    for (maze, algo, seed), (entry, reused) in zip(jobs, results):
-        if entry is None:
-            failed.append(dict(maze=maze, algo=algo, seed=seed))
-        else:
-            runs.append(dict(entry, reused=reused))
+    runs, failed = finished_and_failed(jobs, results, ("maze", "algo", "seed"))
     this = {(*spec, args.total_timesteps) for spec in jobs}  # a failed job's older entry is not kept either
     others = [e for e in saved_entries(args) if (e["maze"], e["algo"], e["seed"], e["total_timesteps"]) not in this]
     report = dict(workers=args.workers, failed=failed,

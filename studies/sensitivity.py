@@ -25,7 +25,6 @@ import os
 import sys
 import threading
 import time
-from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Literal
@@ -42,6 +41,7 @@ sys.path.insert(0, str(ROOT))
 import rest  # noqa: E402
 from runs import write_atomically  # noqa: E402
 from studies import navigation  # noqa: E402
+from studies.runner import reporting, run_jobs  # noqa: E402
 from studies.stats import interval  # noqa: E402
 
 # Each grid's two settings, rows then columns, by rest.py's names; the grid runs the algorithm of that name.
@@ -248,14 +248,7 @@ def main(args):
             for values in cells(grid, args)]
     print(f"{len(jobs)} runs of {args.total_timesteps:,} env steps, {args.workers} at a time", flush=True)
 
-    def job(spec):
-        t0 = time.time()
-        entry, reused = run_one(spec, args)
-        print(status_line(spec, entry, "reused" if reused else f"{time.time() - t0:.0f}s"), end="", flush=True)
-        return entry, reused
-
-    with ThreadPoolExecutor(args.workers) as pool:
-        results = list(pool.map(job, jobs))
+    results = run_jobs(jobs, reporting(lambda spec: run_one(spec, args), status_line), args.workers)
     failed = [dict(zip(("maze", "algo", *GRIDS[spec[1]], "seed"), spec))
               for spec, (entry, _) in zip(jobs, results) if entry is None]
     with results_lock:
