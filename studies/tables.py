@@ -7,7 +7,7 @@ a fresh clone prints is what the docs show.
     python studies/tables.py locomotion                       # Figure 6: x coverage and mean max |x| per robot
 
 A cell is the mean over seeds with its 95% percentile-bootstrap interval (studies/stats.py); bold marks the
-highest mean of a column.
+highest mean of a column; a cell of fewer seeds than the most in its table says how many it has.
 """
 
 import json
@@ -54,8 +54,15 @@ def navigation_table(report, metric):
     algos = [a for a in LABELS if any(a in table[m] for m in mazes)]
     name, digits = METRICS[metric]
     best = {m: max(table[m][a][metric]["mean"] for a in table[m]) for m in mazes}
-    rows = [[LABELS[a]] + [cell(table[m][a][metric], digits, table[m][a][metric]["mean"] == best[m])
-                           if a in table[m] else "" for m in mazes] for a in algos]
+    most = max(len(table[m][a][metric]["per_seed"]) for m in mazes for a in table[m])
+
+    def text(m, a):  # a cell of fewer seeds than the table's most (a study under way) says how many it has
+        stats = table[m][a][metric]
+        seeds = len(stats["per_seed"])
+        return cell(stats, digits, stats["mean"] == best[m]) + (f" ({seeds} seed{'s' * (seeds > 1)})" if seeds < most
+                                                                else "")
+
+    rows = [[LABELS[a]] + [text(m, a) if a in table[m] else "" for m in mazes] for a in algos]
     return markdown([name] + mazes, rows)
 
 

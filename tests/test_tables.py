@@ -31,7 +31,8 @@ def test_navigation_table_has_algorithms_as_rows_mazes_in_the_paper_s_order_and_
     low, high = navigation.aggregate([fake_run("9RoomMaze", "rest", s, v, 0) for s, v in ((1, 0.6), (2, 0.8))])[
         "9RoomMaze"]["rest"]["state_coverage"]["ci95"]
     assert rest_row[2] == f"**0.70** [{low:.2f}, {high:.2f}] |"  # 0.70 > DIAYN's 0.50
-    assert diayn_row[1] == "**0.50** [0.50, 0.50]" and diayn_row[2].startswith("0.50 [")
+    assert diayn_row[1] == "**0.50** [0.50, 0.50] (1 seed)"  # fewer seeds than the other cells: said
+    assert diayn_row[2].startswith("0.50 [") and "seed" not in diayn_row[2]
     mi = tables.navigation_table(navigation_report(), "mutual_information").splitlines()
     assert mi[3].split(" | ")[2].startswith("**2.10**")  # in MI DIAYN is the best
 
