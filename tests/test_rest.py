@@ -14,7 +14,7 @@ from hypothesis import strategies as st
 
 import rest
 import runs
-from cli import refused_in_process
+from cli import refused_cli, refused_in_process
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
@@ -310,10 +310,8 @@ def test_bad_input_gets_one_clear_line_and_exit_2(argv, words, capsys, monkeypat
 
 
 def test_bad_input_to_the_command_itself_gets_one_clear_line_and_exit_2():
-    result = run_cli("--alpha", "-3")
-    assert result.returncode == 2 and "Traceback" not in result.stderr
-    lines = [line for line in result.stderr.splitlines() if line.strip()]
-    assert len(lines) == 1 and "--alpha" in lines[0] and "-3" in lines[0], result.stderr
+    line = refused_cli(run_cli("--alpha", "-3"))
+    assert "--alpha" in line and "-3" in line
 
 
 def test_unknown_choice_is_refused_by_the_parser_naming_it():

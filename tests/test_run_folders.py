@@ -19,7 +19,7 @@ import torch
 
 import rest
 import runs
-from cli import refused_in_process
+from cli import refused, refused_cli, refused_in_process
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 PNG_START, PNG_END = b"\x89PNG\r\n\x1a\n", b"IEND\xaeB`\x82"
@@ -50,28 +50,6 @@ def start_cli(*argv, cwd, log):
     with open(log, "w") as out:  # a file, not a pipe: a chatty child never blocks on a full pipe
         return subprocess.Popen([sys.executable, os.path.join(ROOT, "rest.py"), *argv], cwd=cwd, stdout=out,
                                 stderr=subprocess.STDOUT)
-
-
-def one_line(stderr):
-    lines = [line for line in stderr.splitlines() if line.strip()]
-    assert len(lines) == 1, stderr
-    return lines[0]
-
-
-def refused_cli(result):
-    """The refusal of a command line: exit status 2, one line on stderr, no traceback; returns the line."""
-    assert result.returncode == 2, result.stdout + result.stderr
-    assert "Traceback" not in result.stderr
-    return one_line(result.stderr)
-
-
-def refused(capsys, call, *args):
-    """The same in-process: call(*args) exits with status 2 and writes one line on stderr; returns the line."""
-    capsys.readouterr()
-    with pytest.raises(SystemExit) as exit:
-        call(*args)
-    assert exit.value.code == 2
-    return one_line(capsys.readouterr().err)
 
 
 def strict_json(text):
