@@ -90,7 +90,8 @@ def study(script, arguments, cwd, cluster=None):
     if cluster is not None:
         command += ["--ray-address", cluster[0], "--ray-node-ip", HEAD]
     os.makedirs(cwd)
-    return subprocess.run(command, cwd=cwd, capture_output=True, text=True, timeout=180)
+    # the timeout guards against a hung cluster only: a loaded machine may take minutes for these tiny studies
+    return subprocess.run(command, cwd=cwd, capture_output=True, text=True, timeout=900)
 
 
 def test_the_test_cluster_is_two_nodes_on_loopback_addresses(cluster):

@@ -374,9 +374,10 @@ def test_sigkill_at_any_moment_never_leaves_a_partial_eval_json_figure_or_visita
                 time.sleep(rng.uniform(0, 0.3))
             elif kill == "while skills.png is written":
                 wait_for(lambda: os.path.exists(folder / "skills.png.tmp"), process, log)
-            else:
-                deadline = time.time() + rng.uniform(2.5, 4.5)
-                wait_for(lambda: time.time() > deadline, process, log)
+            else:  # at a random moment once the resumed run has checkpointed a block of its own
+                saved = os.stat(folder / "checkpoint.pt").st_mtime_ns
+                wait_for(lambda: os.stat(folder / "checkpoint.pt").st_mtime_ns != saved, process, log)
+                time.sleep(rng.uniform(0, 1))
         finally:
             stop(process)
         step, tmp = assert_whole_files(folder, num_skills=2)
