@@ -32,8 +32,7 @@ import tyro  # noqa: E402
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 from runs import write_atomically  # noqa: E402
-from studies.navigation import rest_version  # noqa: E402
-from studies.runner import run_afresh, run_jobs  # noqa: E402
+from studies.runner import rest_version, run_in_folder, run_jobs  # noqa: E402
 from studies.stats import interval  # noqa: E402
 
 
@@ -97,7 +96,8 @@ def run_one(method, seed, args):
             if all(entry[key] == value for key, value in wanted.items()):
                 return entry, True
     run_dir = os.path.join("runs", "finetune", args.env_id, method, str(seed))
-    if not run_afresh(command(method, seed, args, run_dir), run_dir, f"{method} seed {seed}"):
+    if run_in_folder(command(method, seed, args, run_dir), run_dir, f"{method} seed {seed}",
+                     args.skip_existing) is None:
         return None, False
     with open(os.path.join(run_dir, "eval_history.jsonl")) as f:
         history = [json.loads(line) for line in f]

@@ -37,8 +37,7 @@ import tyro
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 from runs import write_atomically  # noqa: E402
-from studies.navigation import rest_version  # noqa: E402
-from studies.runner import run_afresh, run_jobs  # noqa: E402
+from studies.runner import rest_version, run_in_folder, run_jobs  # noqa: E402
 from studies.stats import interval  # noqa: E402
 
 # test: {arm: (env id, algorithm, further rest.py flags, env steps)}, and the locomotion study's robot it is set beside
@@ -102,7 +101,8 @@ def run_one(test, arm, seed, args):
                "--seed", str(seed), "--total-timesteps", str(wanted[3]), *flags, *shlex.split(args.rest_args),
                "--runs-dir", os.path.dirname(run_dir), "--run-name", os.path.basename(run_dir)]
     version, started = rest_version(), time.time()
-    if not run_afresh(command, run_dir, f"{test} {arm} seed {seed}"):
+    resumed = run_in_folder(command, run_dir, f"{test} {arm} seed {seed}", args.skip_existing)
+    if resumed is None:
         return None, False
     with open(os.path.join(run_dir, "eval.json")) as f:
         result = json.load(f)
@@ -110,7 +110,7 @@ def run_one(test, arm, seed, args):
                  flags=list(flags), rest_py=version, seconds=time.time() - started,
                  command=" ".join(["python", "studies/variants.py", *command[2:-4]]),
                  **{key: result[key] for key in ("x_coverage", "max_abs_x", "final_x", "forward", "backward",
-                                                 "in_place")})
+                                                 "in_place")}, **resumed)
     with results_lock:
         write_report([e for e in saved_entries() if spec_of(e) != wanted] + [entry], args)
     return entry, False

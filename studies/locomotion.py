@@ -19,7 +19,6 @@ import json
 import os
 import shlex
 import shutil
-import subprocess
 import sys
 import threading
 import time
@@ -40,8 +39,8 @@ sys.path.insert(0, str(ROOT))
 import rest  # noqa: E402
 from runs import write_atomically  # noqa: E402
 from studies import cluster  # noqa: E402
-from studies.navigation import rest_version  # noqa: E402
-from studies.runner import finished_and_failed, reporting, run_jobs  # noqa: E402
+from studies.runner import (finished_and_failed, reporting, rest_version, run_jobs,  # noqa: E402
+                            start_or_resume, train)
 from studies.stats import interval  # noqa: E402
 
 
@@ -58,7 +57,8 @@ class Args:
     workers: int = 2
     """runs at once, one process per core"""
     skip_existing: bool = False
-    """reuse runs that finished (their rest.py exited 0 after this budget); others start afresh"""
+    """reuse runs that finished (their rest.py exited 0 after this budget); a run a stopped study left unfinished
+    goes on from its last checkpoint; others start afresh"""
     rest_args: str = ""
     """further rest.py flags for every run, as one string: --rest-args="--num-skills 4 --alpha 1" """
     ship_checkpoints: bool = False
@@ -179,26 +179,31 @@ def write_report(runs, args, **extra):
 
 
 def start_afresh(spec, args):
-    """Empty the run's folder; return the rest.py command that trains and evaluates the run."""
+    """Empty the run's folder; return the rest.py command that trains and evaluates the run (a Ray task's)."""
+    shutil.rmtree(run_dir(*spec), ignore_errors=True)
+    os.makedirs(run_dir(*spec))
+    return command_of(spec, args)
+
+
+def command_of(spec, args):
+    """The rest.py command that trains and evaluates the run in its folder."""
     env_id, algo, seed = spec
     directory = run_dir(*spec)
-    shutil.rmtree(directory, ignore_errors=True)
-    os.makedirs(directory)
     return [sys.executable, str(ROOT / "rest.py"), "--env-id", env_id, "--algo", algo, "--seed", str(seed),
             "--total-timesteps", str(args.total_timesteps), "--runs-dir", os.path.dirname(directory),
             "--run-name", os.path.basename(directory), *shlex.split(args.rest_args)]
 
 
-def ended(spec, code, args, seconds):
+def ended(spec, code, args, seconds, resumed=False):
     """The run's entry (and finished.json recording how it ran, in its folder), or None if it failed, its log's end
-    printed."""
+    printed. resumed: the run went on from a stopped study's checkpoint, and `seconds` counts from there."""
     directory = run_dir(*spec)
     if code != 0:
         with open(os.path.join(directory, "stdout.log")) as log:
             print(f"FAILED {' '.join(map(str, spec))} (exit {code}):\n{log.read()[-3000:]}", flush=True)
         return None
     finished = dict(total_timesteps=args.total_timesteps, rest_args=args.rest_args, seconds=seconds,
-                    rest_py=rest_version())
+                    rest_py=rest_version(), **({"resumed": True} if resumed else {}))
     with open(os.path.join(directory, "finished.json"), "w") as f:
         json.dump(finished, f)
     with open(os.path.join(directory, "eval.json")) as f:
@@ -213,11 +218,9 @@ def run_one(spec, args):
     if result is not None:
         record(result, args, in_folder)  # a run found in its folder only: into RESULTS now
         return result, True
-    command, start = start_afresh(spec, args), time.time()
-    with open(os.path.join(run_dir(*spec), "stdout.log"), "w") as log:
-        code = subprocess.run(command, stdout=log, stderr=subprocess.STDOUT,
-                              env={**os.environ, "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}).returncode
-    return ended(spec, code, args, time.time() - start), False
+    command, start = start_or_resume(command_of(spec, args), run_dir(*spec), args.skip_existing), time.time()
+    code = train(command, run_dir(*spec))
+    return ended(spec, code, args, time.time() - start, resumed="--resume" in command), False
 
 
 def run_on_ray(jobs, args):

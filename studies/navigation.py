@@ -22,11 +22,9 @@ Like rest.py it works in the current directory (run it from the repository root)
     exploration_degradation.png  Figure 1 on DoorMaze (when rest and diayn are among --algos)
 """
 
-import hashlib
 import json
 import os
 import shutil
-import subprocess
 import sys
 import threading
 import time
@@ -48,7 +46,8 @@ import mazes  # noqa: E402
 import rest  # noqa: E402
 from runs import write_atomically  # noqa: E402
 from studies import cluster  # noqa: E402
-from studies.runner import finished_and_failed, reporting, run_jobs  # noqa: E402
+from studies.runner import (finished_and_failed, reporting, rest_version, run_jobs,  # noqa: E402
+                            start_or_resume, train)
 from studies.stats import interval, probability_of_improvement  # noqa: E402
 
 # The compared algorithms, as rest.py flags (--skill-nets spelled out, whatever rest.py's default).
@@ -86,8 +85,8 @@ class Args:
     """reuse the runs of this budget in the results file (each is written there as soon as it finished, so an
     interrupted study resumes, also from a fresh clone), or a run folder whose eval.json is of the full budget;
     other runs start afresh. The figures of converged skills are drawn from the first seed's run folders that are
-    there (a figure whose folders are all gone is left as it is). The results file names the rest.py each run was
-    started with"""
+    there (a figure whose folders are all gone is left as it is). A run a stopped study left unfinished goes on from
+    its last checkpoint. The results file names the rest.py each run was started with"""
     name: str = "navigation"
     """the results file, results/<name>.json, and the prefix of the figures of another name (e.g.
     --name navigation_10M --total-timesteps 10000000 keeps the default study's files)"""
@@ -116,12 +115,6 @@ def final_steps(total_timesteps):
     return total_timesteps // BATCH * BATCH
 
 
-def rest_version():
-    """rest.py's git blob id (`git hash-object rest.py`): which code a run was trained with."""
-    source = (ROOT / "rest.py").read_bytes()
-    return hashlib.sha1(b"blob %d\0" % len(source) + source).hexdigest()
-
-
 def read_version(directory):
     path = Path(directory, "rest.py.blob")
     return path.read_text().strip() if path.is_file() else None
@@ -147,14 +140,23 @@ def finished_run(maze, algo, seed, args, directory=None):
 
 
 def start_afresh(maze, algo, seed, args, directory=None, flags=()):
-    """Empty the run's folder, record the blob id of the rest.py it is started with (rest.py.blob), and
-    return the rest.py command that trains and evaluates it. directory: the run's folder under ./runs, if not
-    run_dir's; flags: further rest.py flags (another study's settings)."""
+    """Empty the run's folder and return the rest.py command that trains and evaluates the run (a Ray task's)."""
     directory = directory or run_dir(maze, algo, seed, args.name)
     shutil.rmtree(directory, ignore_errors=True)
     os.makedirs(directory)
+    record_version(directory)
+    return command_of(maze, algo, seed, args, directory, flags)
+
+
+def record_version(directory):
+    """The blob id of the rest.py the run is trained with, in its folder (rest.py.blob)."""
     with open(os.path.join(directory, "rest.py.blob"), "w") as f:
         f.write(rest_version())
+
+
+def command_of(maze, algo, seed, args, directory, flags=()):
+    """The rest.py command that trains and evaluates the run in directory (its folder under ./runs); flags: further
+    rest.py flags (another study's settings)."""
     env_id = file_mazes(args.maze_files)[maze][0] if maze not in mazes.MAZES else f"{maze}-v0"
     return [sys.executable, str(ROOT / "rest.py"), "--env-id", env_id, *ALGOS[algo], "--seed", str(seed),
             "--run-name", os.path.relpath(directory, "runs"),
@@ -171,17 +173,16 @@ def ended(maze, algo, seed, code, directory):
 
 
 def run_one(maze, algo, seed, args, directory=None, flags=()):
-    """Train and evaluate one run in a child process. Returns (its eval.json or None if it failed,
-    whether a finished run was reused). directory, flags: as start_afresh takes them."""
+    """Train and evaluate one run in a child process, or (--skip-existing) go on with it where a stopped study left
+    it (runner.start_or_resume). Returns (its eval.json or None if it failed, whether a finished run was reused).
+    directory: the run's folder under ./runs, if not run_dir's; flags: as command_of takes them."""
     directory = directory or run_dir(maze, algo, seed, args.name)
     result = finished_run(maze, algo, seed, args, directory)
     if result is not None:
         return result, True
-    command = start_afresh(maze, algo, seed, args, directory, flags)
-    with open(os.path.join(directory, "stdout.log"), "w") as log:
-        code = subprocess.run(command, stdout=log, stderr=subprocess.STDOUT,
-                              env={**os.environ, "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}).returncode
-    return ended(maze, algo, seed, code, directory), False
+    command = start_or_resume(command_of(maze, algo, seed, args, directory, flags), directory, args.skip_existing)
+    record_version(directory)
+    return ended(maze, algo, seed, train(command, directory), directory), False
 
 
 def run_on_ray(jobs, args):

@@ -32,8 +32,7 @@ from tensorboard.backend.event_processing.event_accumulator import EventAccumula
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 from runs import write_atomically  # noqa: E402
-from studies.navigation import rest_version  # noqa: E402
-from studies.runner import run_afresh, run_jobs  # noqa: E402
+from studies.runner import rest_version, run_in_folder, run_jobs  # noqa: E402
 from studies.stats import interval  # noqa: E402
 
 CLEANRL_SETTINGS = ["--algo", "ppo", "--anneal-lr", "--num-envs", "1", "--num-steps", "2048",
@@ -70,11 +69,12 @@ def same(entry, env_id, seed, args):
 
 
 def training_returns(run_dir):
-    """(env steps, episodic return) of every PPO iteration, from the run's TensorBoard log."""
+    """(env steps, episodic return) of every PPO iteration, from the run's TensorBoard log (a resumed run's steps
+    after its last checkpoint are logged twice, by the stopped process and again: the later value counts)."""
     events = EventAccumulator(run_dir, size_guidance={"scalars": 0})
     events.Reload()
-    points = events.Scalars("charts/episodic_return")
-    return [p.step for p in points], [p.value for p in points]
+    points = {p.step: p.value for p in events.Scalars("charts/episodic_return")}
+    return sorted(points), [points[step] for step in sorted(points)]
 
 
 def run_one(env_id, seed, args):
@@ -88,7 +88,8 @@ def run_one(env_id, seed, args):
                "--total-timesteps", str(args.total_timesteps), "--runs-dir", os.path.dirname(run_dir),
                "--run-name", os.path.basename(run_dir)]
     version, started = rest_version(), time.time()
-    if not run_afresh(command, run_dir, f"{env_id} seed {seed}"):
+    resumed = run_in_folder(command, run_dir, f"{env_id} seed {seed}", args.skip_existing)
+    if resumed is None:
         return None, False
     with open(os.path.join(run_dir, "eval.json")) as f:
         result = json.load(f)
@@ -97,7 +98,7 @@ def run_one(env_id, seed, args):
     entry = dict(env_id=env_id, seed=seed, total_timesteps=args.total_timesteps, rest_py=version,
                  command=" ".join(["python", "rest.py", *command[2:-4]]), seconds=time.time() - started,
                  training_return=float(np.mean(finite[-10:])), eval_return=float(result["episodic_return"][0]),
-                 curve=dict(env_steps=steps, returns=[r if np.isfinite(r) else None for r in returns]))
+                 curve=dict(env_steps=steps, returns=[r if np.isfinite(r) else None for r in returns]), **resumed)
     with results_lock:
         write_report([e for e in saved_entries() if not same(e, env_id, seed, args)] + [entry], args)
     return entry, False

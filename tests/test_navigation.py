@@ -5,8 +5,11 @@ import importlib.util
 import json
 import os
 import shutil
+import signal
 import subprocess
 import sys
+import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -85,7 +88,7 @@ def test_run_one_reuses_only_finished_runs_and_records_the_rest_py_it_starts(tmp
             json.dump(dict(env_steps=6400, fresh=True), f)
         return subprocess.CompletedProcess(command, 0)
 
-    monkeypatch.setattr(navigation.subprocess, "run", fake_rest)
+    monkeypatch.setattr(subprocess, "run", fake_rest)  # the study runs rest.py through it
     directory = navigation.run_dir("DoorMaze", "diayn-i", 1)
     os.makedirs(directory)
     with open(os.path.join(directory, "eval.json"), "w") as f:
@@ -180,3 +183,47 @@ def test_every_finished_run_is_in_the_results_file_and_skip_existing_reuses_it_w
     assert (tmp_path / "results" / "navigation_other.json").is_file()
     with open(tmp_path / "results" / "navigation.json") as f:
         assert len(json.load(f)["runs"]) == 2
+
+
+def test_a_study_stopped_in_the_middle_of_a_run_goes_on_from_its_checkpoint_to_the_uninterrupted_result(tmp_path,
+                                                                                                      monkeypatch):
+    """A study killed while a run trains (the study and its rest.py at once, as when a machine stops) does not
+    start that run afresh with --skip-existing: rest.py --resume goes on from the run's last checkpoint (the
+    folder and its log are kept) and ends with the eval.json of the same run never stopped. A run folder started
+    by another command, or with another rest.py, starts afresh."""
+    study = [sys.executable, SCRIPT, "--mazes", "DoorMaze", "--algos", "rest", "--seeds", "1",
+             "--total-timesteps", "96000"]
+    for where in ("stopped", "straight"):
+        os.makedirs(tmp_path / where)
+    folders = [tmp_path / where / navigation.run_dir("DoorMaze", "rest", 1) for where in ("stopped", "straight")]
+    log = folders[0] / "stdout.log"
+    process = subprocess.Popen(study, cwd=tmp_path / "stopped", stdout=subprocess.DEVNULL, start_new_session=True)
+    try:
+        while not (log.is_file() and "round 0 skill 1 " in log.read_text()):  # skill 0's block is checkpointed
+            assert process.poll() is None, "the study ended before it was stopped"
+            time.sleep(0.05)
+    finally:
+        os.killpg(process.pid, signal.SIGKILL)
+        process.wait()
+    before = log.read_text()
+    for where, flags in (("stopped", ["--skip-existing"]), ("straight", [])):
+        done = subprocess.run(study + flags, cwd=tmp_path / where, capture_output=True, text=True, timeout=900)
+        assert done.returncode == 0, done.stdout + done.stderr
+    after = log.read_text()
+    assert after.startswith(before) and len(after) > len(before)  # the same folder, gone on with
+    assert (folders[0] / "eval.json").read_bytes() == (folders[1] / "eval.json").read_bytes()
+
+    monkeypatch.chdir(tmp_path / "straight")
+    directory = navigation.run_dir("DoorMaze", "rest", 1)
+    command = navigation.command_of("DoorMaze", "rest", 1, navigation.Args(total_timesteps=96000), directory)
+    assert navigation.start_or_resume(command, directory, False) == command  # a study without --skip-existing
+    assert os.listdir(directory) == ["study_command.json"]
+    Path(directory, "checkpoint.pt").write_bytes(b"")
+    assert navigation.start_or_resume(command, directory, True)[2:] == ["--resume", directory]  # its own command
+    started = json.loads(Path(directory, "study_command.json").read_text())
+    Path(directory, "study_command.json").write_text(json.dumps(dict(started, rest_py="0" * 40)))
+    assert navigation.start_or_resume(command, directory, True) == command  # another rest.py: afresh, emptied
+    assert os.listdir(directory) == ["study_command.json"]
+    Path(directory, "checkpoint.pt").write_bytes(b"")
+    assert navigation.start_or_resume(command + ["--alpha", "3"], directory, True) == command + ["--alpha", "3"]
+    assert os.listdir(directory) == ["study_command.json"]

@@ -59,7 +59,7 @@ def test_every_rest_py_command_carries_its_cells_values_in_its_own_folder(tmp_pa
     --model-steps, each run in its own folder; the jobs go seed after seed."""
     monkeypatch.chdir(tmp_path)
     launched = []
-    monkeypatch.setattr(sensitivity.navigation.subprocess, "run", fake_rest(launched))
+    monkeypatch.setattr(subprocess, "run", fake_rest(launched))
     sensitivity.main(tiny_args(seeds=(1, 2)))
     flags = [tuple(command[command.index(name) + 1] for name in ("--algo", "--seed", "--run-name"))
              for command in launched]
@@ -91,7 +91,7 @@ def test_skip_existing_goes_on_from_the_results_file_alone_and_runs_only_the_mis
     budget and trains only the cells (and budgets) it lacks."""
     monkeypatch.chdir(tmp_path)
     launched = []
-    monkeypatch.setattr(sensitivity.navigation.subprocess, "run", fake_rest(launched))
+    monkeypatch.setattr(subprocess, "run", fake_rest(launched))
     sensitivity.main(tiny_args())
     assert len(launched) == 4
     shutil.rmtree(tmp_path / "runs")
