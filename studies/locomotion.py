@@ -39,8 +39,8 @@ sys.path.insert(0, str(ROOT))
 import rest  # noqa: E402
 from runs import write_atomically  # noqa: E402
 from studies import cluster  # noqa: E402
-from studies.runner import (finished_and_failed, reporting, rest_version, run_jobs,  # noqa: E402
-                            start_or_resume, train)
+from studies.runner import (finished_and_failed, print_failure, reporting, rest_version,  # noqa: E402
+                            run_jobs, start_or_resume, train)
 from studies.stats import interval  # noqa: E402
 
 
@@ -199,9 +199,7 @@ def ended(spec, code, args, seconds, resumed=False):
     printed. resumed: the run went on from a stopped study's checkpoint, and `seconds` counts from there."""
     directory = run_dir(*spec)
     if code != 0:
-        with open(os.path.join(directory, "stdout.log")) as log:
-            print(f"FAILED {' '.join(map(str, spec))} (exit {code}):\n{log.read()[-3000:]}", flush=True)
-        return None
+        return print_failure(" ".join(map(str, spec)), code, directory)
     finished = dict(total_timesteps=args.total_timesteps, rest_args=args.rest_args, seconds=seconds,
                     rest_py=rest_version(), **({"resumed": True} if resumed else {}))
     with open(os.path.join(directory, "finished.json"), "w") as f:

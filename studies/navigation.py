@@ -46,8 +46,8 @@ import mazes  # noqa: E402
 import rest  # noqa: E402
 from runs import write_atomically  # noqa: E402
 from studies import cluster  # noqa: E402
-from studies.runner import (finished_and_failed, reporting, rest_version, run_jobs,  # noqa: E402
-                            start_or_resume, train)
+from studies.runner import (finished_and_failed, print_failure, reporting, rest_version,  # noqa: E402
+                            run_jobs, start_or_resume, train)
 from studies.stats import interval, probability_of_improvement  # noqa: E402
 
 # The compared algorithms, as rest.py flags (--skill-nets spelled out, whatever rest.py's default).
@@ -166,9 +166,7 @@ def command_of(maze, algo, seed, args, directory, flags=()):
 def ended(maze, algo, seed, code, directory):
     """A run's eval.json, or None (and its log's end printed) if it failed with this exit status."""
     if code != 0:
-        with open(os.path.join(directory, "stdout.log")) as log:
-            print(f"FAILED {maze} {algo} seed {seed} (exit {code}):\n{log.read()[-3000:]}", flush=True)
-        return None
+        return print_failure(f"{maze} {algo} seed {seed}", code, directory)
     return read_eval(directory)
 
 

@@ -54,10 +54,14 @@ def run_in_folder(command, run_dir, what, resume):
     command = start_or_resume(command, run_dir, resume)
     code = train(command, run_dir)
     if code != 0:
-        with open(os.path.join(run_dir, "stdout.log")) as log:
-            print(f"FAILED {what} (exit {code}):\n{log.read()[-3000:]}", flush=True)
-        return None
+        return print_failure(what, code, run_dir)
     return {"resumed": True} if "--resume" in command else {}
+
+
+def print_failure(what, code, run_dir):
+    """Print that the run `what` failed with exit status `code`, and the end of its log; None (no entry)."""
+    with open(os.path.join(run_dir, "stdout.log")) as log:
+        print(f"FAILED {what} (exit {code}):\n{log.read()[-3000:]}", flush=True)
 
 
 def reporting(run, status_line):

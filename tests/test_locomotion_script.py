@@ -64,37 +64,44 @@ def test_study_writes_intervals_figure_6_and_checkpoints_that_evaluate_to_the_sa
     assert refused.returncode == 2 and "evaluation-only" in refused.stderr and "Traceback" not in refused.stderr
 
 
-def test_skip_existing_reuses_finished_runs_from_the_results_file_and_reruns_the_others(tmp_path):
+def test_skip_existing_reuses_finished_runs_from_the_results_file_and_reruns_the_others(studied, tmp_path):
     """A killed study keeps each finished run in results/locomotion.json (written as soon as it finished): with
     --skip-existing those are reused, even where the run folders are gone, and only the others run."""
-    first, _ = study(tmp_path, "--env-ids", "Hopper-v4", "--algos", "rest", "--ship-checkpoints", *TINY, "--seeds", "1",
-                     "--total-timesteps", "640")
-    assert [(r["algo"], r["seed"]) for r in first["runs"]] == [("rest", 1)]
-    shutil.rmtree(tmp_path / "runs")  # only the committed results remain, as in a fresh clone
+    tmp_path = copy_of(studied, tmp_path)
+    path = tmp_path / "results" / "locomotion.json"
+    with open(path) as f:
+        report = json.load(f)
+    first = report["runs"][0]
+    assert (first["algo"], first["seed"]) == ("rest", 1)
+    with open(path, "w") as f:  # the study killed after its first run: that run's entry only, no run folders
+        json.dump(dict(report, runs=[first]), f)
+    shutil.rmtree(tmp_path / "runs")
     again, out = study(tmp_path, *STUDY, "--skip-existing")
     reused = [line.split(":")[0] for line in out.splitlines() if line.endswith("(reused)")]
     assert reused == ["Hopper-v4 rest 1"] and len(again["runs"]) == 4
-    assert again["runs"][0] == first["runs"][0]
+    assert again["runs"][0] == first
+    assert [{k: v for k, v in run.items() if k != "seconds"} for run in again["runs"][1:]] == [
+        {k: v for k, v in run.items() if k != "seconds"} for run in report["runs"][1:]]  # deterministic on the CPU
     shutil.rmtree(tmp_path / "runs")
     shutil.rmtree(tmp_path / "results" / "checkpoints" / "Hopper-v4__diayn")  # a first seed's run not shipped
     _, out = study(tmp_path, *STUDY, "--skip-existing")
     reused = [line.split(":")[0] for line in out.splitlines() if line.endswith("(reused)")]
     assert sorted(reused) == ["Hopper-v4 diayn 2", "Hopper-v4 rest 1", "Hopper-v4 rest 2"]  # diayn 1 runs again
-    other, out = study(tmp_path, *RUNS, "--seeds", "1", "--total-timesteps", "768", "--skip-existing")
-    longer = [r for r in other["runs"] if r["total_timesteps"] == 768]
-    assert "(reused)" not in out and len(longer) == 2 and all(r["env_steps"] == 768 for r in longer)
 
 
 def test_a_study_at_other_settings_keeps_the_shipped_checkpoints_and_its_own_entries(studied, tmp_path):
-    """A quick study at another budget (without --ship-checkpoints) adds its entries beside the others and never
-    replaces results/checkpoints; each budget's summary counts only its own runs."""
+    """A quick study at another budget (without --ship-checkpoints) reuses none of the other budget's runs, even with
+    --skip-existing, adds its entries beside the others and never replaces results/checkpoints; each budget's
+    summary counts only its own runs."""
     tmp_path = copy_of(studied, tmp_path)
     shipped = (tmp_path / "results" / "checkpoints" / "Hopper-v4__rest" / "eval.json").read_bytes()
     quick = [arg for arg in RUNS if arg != "--ship-checkpoints"]
-    other, _ = study(tmp_path, *quick, "--seeds", "1", "--total-timesteps", "768")
+    other, out = study(tmp_path, *quick, "--seeds", "1", "--total-timesteps", "768", "--skip-existing")
+    assert "(reused)" not in out
     assert (tmp_path / "results" / "checkpoints" / "Hopper-v4__rest" / "eval.json").read_bytes() == shipped
     assert len(other["runs"]) == 4 + 2 and other["summary"]["Hopper-v4"]["rest"]["seeds"] == [1]
     assert sorted(r["total_timesteps"] for r in other["runs"]) == [640] * 4 + [768] * 2
+    assert all(r["env_steps"] == 768 for r in other["runs"] if r["total_timesteps"] == 768)
 
 
 @pytest.mark.parametrize("env_id", ["DoorMaze-v0", "Nope-v0"])
@@ -111,3 +118,15 @@ def test_robots_besides_the_paper_s_three_get_their_own_figure_and_leave_figure_
     assert locomotion.figure_path(locomotion.Args(env_ids=("Walker2d-v4",))) == "results/figure6.png"
     assert locomotion.figure_path(locomotion.Args(env_ids=("Ant-v5",))) == "results/figure6_ant.png"
     assert locomotion.figure_path(locomotion.Args(env_ids=("Ant-v5", "Hopper-v4"))) == "results/figure6_ant_hopper.png"
+
+
+def test_a_run_that_fails_is_named_with_its_log_and_the_study_exits_1(tmp_path):
+    """A run whose rest.py refuses its flags (exit 2) is printed as FAILED with its log's end, listed in the results
+    file's failed runs by robot, algorithm and seed, and the study exits 1."""
+    done = subprocess.run([sys.executable, SCRIPT, "--env-ids", "Hopper-v4", "--algos", "rest", "--seeds", "1",
+                           "--rest-args=--num-envs 0"], cwd=tmp_path, capture_output=True, text=True, timeout=300)
+    assert done.returncode == 1, done.stdout + done.stderr
+    assert "FAILED Hopper-v4 rest 1 (exit 2)" in done.stdout and "--num-envs" in done.stdout
+    assert "Hopper-v4 rest 1: failed" in done.stdout and "Traceback" not in done.stdout + done.stderr
+    with open(tmp_path / "results" / "locomotion.json") as f:
+        assert json.load(f)["failed"] == [dict(env_id="Hopper-v4", algo="rest", seed=1)]

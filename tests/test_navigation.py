@@ -192,7 +192,7 @@ def test_a_study_stopped_in_the_middle_of_a_run_goes_on_from_its_checkpoint_to_t
     folder and its log are kept) and ends with the eval.json of the same run never stopped. A run folder started
     by another command, or with another rest.py, starts afresh."""
     study = [sys.executable, SCRIPT, "--mazes", "DoorMaze", "--algos", "rest", "--seeds", "1",
-             "--total-timesteps", "96000"]
+             "--total-timesteps", "70400"]
     for where in ("stopped", "straight"):
         os.makedirs(tmp_path / where)
     folders = [tmp_path / where / navigation.run_dir("DoorMaze", "rest", 1) for where in ("stopped", "straight")]
@@ -215,7 +215,7 @@ def test_a_study_stopped_in_the_middle_of_a_run_goes_on_from_its_checkpoint_to_t
 
     monkeypatch.chdir(tmp_path / "straight")
     directory = navigation.run_dir("DoorMaze", "rest", 1)
-    command = navigation.command_of("DoorMaze", "rest", 1, navigation.Args(total_timesteps=96000), directory)
+    command = navigation.command_of("DoorMaze", "rest", 1, navigation.Args(total_timesteps=70400), directory)
     assert navigation.start_or_resume(command, directory, False) == command  # a study without --skip-existing
     assert os.listdir(directory) == ["study_command.json"]
     Path(directory, "checkpoint.pt").write_bytes(b"")

@@ -5,7 +5,9 @@ The tests start a real two-node cluster on this machine: a head at 127.0.0.2 and
 addresses: Ray would replace 127.0.0.1 by the machine's outward address), one CPU each, a fresh token, their own
 temporary folder; they stop both nodes by process id (never `ray stop`, which ends every Ray process here)."""
 
+import contextlib
 import importlib.util
+import io
 import json
 import os
 import secrets
@@ -99,29 +101,50 @@ def test_the_test_cluster_is_two_nodes_on_loopback_addresses(cluster):
     assert sorted(node["NodeManagerAddress"] for node in nodes) == [HEAD, WORKER]
 
 
-def test_a_navigation_study_on_ray_writes_what_the_local_study_writes(cluster, tmp_path):
+@pytest.fixture(scope="module")
+def navigation_on_ray(cluster, tmp_path_factory):
+    """NAVIGATION's study on the cluster with a third run, DADS, whose rest.py exits 2 (an unknown --algo): (its
+    folder, the study's exit status, stdout, stderr). A test that runs more in the folder copies it first."""
+    folder = tmp_path_factory.mktemp("navigation_on_ray")
+    out, err = io.StringIO(), io.StringIO()
+    with pytest.MonkeyPatch.context() as patch, contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        patch.chdir(folder)
+        patch.setitem(navigation.ALGOS, "dads", ["--algo", "no-such-algorithm"])
+        with pytest.raises(SystemExit) as exit_status:
+            navigation.main(navigation_args(cluster, algos=("rest", "diayn", "dads")))
+    return folder, exit_status.value.code, out.getvalue(), err.getvalue()
+
+
+def navigation_args(cluster, **changes):
+    """NAVIGATION's study on the cluster, as navigation.Args."""
+    return navigation.Args(**{**dict(mazes=("DoorMaze",), algos=("rest", "diayn"), seeds=(1,), total_timesteps=38400,
+                                     ray_address=cluster[0], ray_node_ip=HEAD), **changes})
+
+
+def test_a_navigation_study_on_ray_writes_what_the_local_study_writes(navigation_on_ray, tmp_path):
     """Same seeds, same eval.json per run (rest.py is deterministic on the CPU), the same navigation.json numbers
-    and figures; the two runs went to the two nodes, and their folders hold what a local run's folder holds."""
+    and figures; the runs went to the two nodes, and their folders hold what a local run's folder holds."""
+    remote_folder, _, remote_out, _ = navigation_on_ray
     local = study("navigation.py", NAVIGATION, tmp_path / "local")
     assert local.returncode == 0, local.stdout + local.stderr
-    remote = study("navigation.py", NAVIGATION, tmp_path / "ray", cluster)
-    assert remote.returncode == 0, remote.stdout + remote.stderr
-    assert f"on {HEAD}" in remote.stdout and f"on {WORKER}" in remote.stdout
+    assert f"on {HEAD}" in remote_out and f"on {WORKER}" in remote_out
     for algo in ("rest", "diayn"):
-        folders = [tmp_path / where / navigation.run_dir("DoorMaze", algo, 1) for where in ("local", "ray")]
+        folders = [tmp_path / "local" / navigation.run_dir("DoorMaze", algo, 1),
+                   remote_folder / navigation.run_dir("DoorMaze", algo, 1)]
         for name in ("eval.json", "training_visitation.npy", "rest.py.blob"):
             assert (folders[0] / name).read_bytes() == (folders[1] / name).read_bytes(), name
         for name in ("checkpoint.pt", "skills.png", "stdout.log"):
             assert (folders[1] / name).stat().st_size > 0, name
         assert len(list(folders[1].glob("events.out.tfevents.*"))) == 1
     reports = []
-    for where in ("local", "ray"):
-        with open(tmp_path / where / "results" / "navigation.json") as f:
+    for where in (tmp_path / "local", remote_folder):
+        with open(where / "results" / "navigation.json") as f:
             reports.append(json.load(f))
         for name in ("navigation.png", "DoorMaze.png", "exploration_degradation.png"):
-            assert (tmp_path / where / "results" / name).stat().st_size > 0
-    for key in ("aggregates", "exploration_degradation", "rest_py_versions", "failed"):
+            assert (where / "results" / name).stat().st_size > 0
+    for key in ("aggregates", "exploration_degradation", "rest_py_versions"):
         assert reports[0][key] == reports[1][key], key
+    assert reports[0]["failed"] == [] and reports[1]["failed"] == [dict(maze="DoorMaze", algo="dads", seed=1)]
     unclocked = [[{k: v for k, v in run.items() if k != "train_seconds"} for run in report["runs"]]
                  for report in reports]
     assert unclocked[0] == unclocked[1]
@@ -145,34 +168,29 @@ def test_a_locomotion_study_on_ray_writes_what_the_local_study_writes(cluster, t
     assert summaries[0] == summaries[1]
 
 
-def test_a_run_that_fails_on_a_worker_is_named_and_rerun_with_skip_existing(cluster, tmp_path, monkeypatch, capsys):
+def test_a_run_that_fails_on_a_worker_is_named_and_rerun_with_skip_existing(cluster, navigation_on_ray, tmp_path,
+                                                                          monkeypatch):
     """A run whose rest.py exits 2 on the cluster is printed and listed in navigation.json by maze, algorithm and
     seed, its log in its run folder, and the study exits 1; --skip-existing then re-runs only that run."""
+    folder, code, out, err = navigation_on_ray
+    shutil.copytree(folder, tmp_path, dirs_exist_ok=True)
     monkeypatch.chdir(tmp_path)
-    address = cluster[0]
-    args = navigation.Args(mazes=("DoorMaze",), algos=("rest", "dads"), seeds=(1,), total_timesteps=38400,
-                           ray_address=address, ray_node_ip=HEAD)
-    with monkeypatch.context() as broken:
-        broken.setitem(navigation.ALGOS, "dads", ["--algo", "no-such-algorithm"])
-        with pytest.raises(SystemExit) as exit_status:
-            navigation.main(args)
-    assert exit_status.value.code == 1
-    out, err = capsys.readouterr()
+    assert code == 1
     assert "FAILED DoorMaze dads seed 1 (exit 2)" in out and "DoorMaze dads seed 1: failed" in out
     assert "'algo': 'dads'" in err
     with open("results/navigation.json") as f:
         report = json.load(f)
     assert report["failed"] == [dict(maze="DoorMaze", algo="dads", seed=1)]
-    assert [run["algo"] for run in report["runs"]] == ["rest"]
+    assert [run["algo"] for run in report["runs"]] == ["rest", "diayn"]
     assert "no-such-algorithm" in Path(navigation.run_dir("DoorMaze", "dads", 1), "stdout.log").read_text()
 
-    args.skip_existing = True
-    navigation.main(args)
+    navigation.main(navigation_args(cluster, algos=("rest", "diayn", "dads"),
+                                    skip_existing=True))
     with open("results/navigation.json") as f:
         report = json.load(f)
     assert report["failed"] == []
-    assert [run["algo"] for run in report["runs"]] == ["rest", "dads"]
-    assert report["reused"] == [dict(maze="DoorMaze", algo="rest", seed=1)]
+    assert [run["algo"] for run in report["runs"]] == ["rest", "diayn", "dads"]
+    assert report["reused"] == [dict(maze="DoorMaze", algo="rest", seed=1), dict(maze="DoorMaze", algo="diayn", seed=1)]
 
 
 def test_a_run_lost_on_the_cluster_is_named_and_not_dropped(cluster, tmp_path, monkeypatch, capsys):
