@@ -179,10 +179,9 @@ def write_report(runs, args, **extra):
 
 
 def start_afresh(spec, args):
-    """Empty the run's folder; return the rest.py command that trains and evaluates the run (a Ray task's)."""
-    shutil.rmtree(run_dir(*spec), ignore_errors=True)
-    os.makedirs(run_dir(*spec))
-    return command_of(spec, args)
+    """Empty the run's folder (runner.start_or_resume, never resuming); return the rest.py command that trains and
+    evaluates the run (a Ray task's)."""
+    return start_or_resume(command_of(spec, args), run_dir(*spec), False)
 
 
 def command_of(spec, args):

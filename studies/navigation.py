@@ -24,7 +24,6 @@ Like rest.py it works in the current directory (run it from the repository root)
 
 import json
 import os
-import shutil
 import sys
 import threading
 import time
@@ -140,12 +139,12 @@ def finished_run(maze, algo, seed, args, directory=None):
 
 
 def start_afresh(maze, algo, seed, args, directory=None, flags=()):
-    """Empty the run's folder and return the rest.py command that trains and evaluates the run (a Ray task's)."""
+    """Empty the run's folder (runner.start_or_resume, never resuming) and return the rest.py command that trains
+    and evaluates the run (a Ray task's)."""
     directory = directory or run_dir(maze, algo, seed, args.name)
-    shutil.rmtree(directory, ignore_errors=True)
-    os.makedirs(directory)
+    command = start_or_resume(command_of(maze, algo, seed, args, directory, flags), directory, False)
     record_version(directory)
-    return command_of(maze, algo, seed, args, directory, flags)
+    return command
 
 
 def record_version(directory):
