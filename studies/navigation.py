@@ -259,8 +259,19 @@ def record(entry, args):
 
 
 def write_report(runs, args, **extra):
-    """results/<name>.json: the runs of this budget aggregated, every recorded run listed."""
+    """results/<name>.json: the runs of this budget aggregated, every recorded run listed. What only a study's end
+    writes (Figure 1's shares, the workers, the wall time) is kept from the file it replaces, of the same budget,
+    until a study's end writes it anew: a run recorded on its own, or a study's end without the run folders of
+    Figure 1, does not drop it."""
     here = [r for r in runs if r["total_timesteps"] == args.total_timesteps]
+    previous = {}
+    if os.path.isfile(results_path(args)):
+        with open(results_path(args)) as f:
+            previous = json.load(f)
+    own = ("total_timesteps", "seeds", "rest_py_versions", "command", "metrics", "train_seconds_total", "aggregates",
+           "curves", "runs")
+    if previous.get("total_timesteps") == args.total_timesteps:
+        extra = {**{key: value for key, value in previous.items() if key not in own}, **extra}
     report = dict(total_timesteps=args.total_timesteps, seeds=sorted({r["seed"] for r in here}),
                   rest_py_versions=sorted({r["rest_py"] for r in here}, key=str),
                   command=" ".join(["python", "studies/navigation.py", *sys.argv[1:]]),

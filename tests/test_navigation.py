@@ -185,6 +185,37 @@ def test_every_finished_run_is_in_the_results_file_and_skip_existing_reuses_it_w
         assert len(json.load(f)["runs"]) == 2
 
 
+def test_a_run_recorded_on_its_own_keeps_what_only_the_study_s_end_writes(tmp_path, monkeypatch):
+    """Each finished run rewrites the results file: Figure 1's shares and the other values of a study's end stay in
+    it until a study's end of the same budget writes them anew (a fresh clone's end, without the run folders of
+    Figure 1, keeps them too); a file of another budget keeps none of them."""
+    monkeypatch.chdir(tmp_path)
+    args = navigation.Args(mazes=("DoorMaze",), algos=("rest",), seeds=(1, 2), total_timesteps=38400)
+
+    def entry(seed, budget=38400):
+        history = [dict(env_steps=budget, state_coverage_repeats=[0.5] * 3, mutual_information_repeats=[1.0] * 3)]
+        return dict(fake_run("DoorMaze", "rest", seed, [0.5] * 3, [1.0] * 3), total_timesteps=budget, rest_py="blob",
+                    train_seconds=1.0, history=history)
+
+    def report():
+        with open(tmp_path / "results" / "navigation.json") as f:
+            return json.load(f)
+
+    navigation.record(entry(1), args)
+    shares = {"rest_converged": {"1": {"cells_50": 0.45, "cells_10": 0.96}, "mean_cells_50": 0.45}}
+    navigation.write_report(report()["runs"], args, exploration_degradation=shares, workers=2, wall_seconds=5.0)
+    navigation.record(entry(2), args)
+    assert report()["seeds"] == [1, 2] and report()["exploration_degradation"] == shares
+    assert report()["workers"] == 2 and report()["wall_seconds"] == 5.0
+    navigation.write_report(report()["runs"], args, workers=1, wall_seconds=7.0)  # an end without Figure 1's folders
+    assert report()["exploration_degradation"] == shares and report()["workers"] == 1
+    assert list(report())[-1] == "runs"
+    other = navigation.Args(mazes=("DoorMaze",), algos=("rest",), seeds=(1,), total_timesteps=76800)
+    navigation.record(entry(1, 76800), other)
+    assert report()["total_timesteps"] == 76800 and "exploration_degradation" not in report()
+    assert len(report()["runs"]) == 3
+
+
 def test_a_study_stopped_in_the_middle_of_a_run_goes_on_from_its_checkpoint_to_the_uninterrupted_result(tmp_path,
                                                                                                       monkeypatch):
     """A study killed while a run trains (the study and its rest.py at once, as when a machine stops) does not
