@@ -101,7 +101,8 @@ def test_run_one_reuses_only_finished_runs_and_records_the_rest_py_it_starts(tmp
     longer = navigation.Args(total_timesteps=9600, skip_existing=True)
     assert navigation.run_one("DoorMaze", "diayn-i", 1, longer) == (dict(env_steps=6400, fresh=True), False)
     command, threads = launched[0]
-    assert command[command.index("--algo") + 1] == "diayn" and command[command.index("--skill-nets") + 1] == "independent"
+    assert command[command.index("--algo") + 1] == "diayn"
+    assert command[command.index("--skill-nets") + 1] == "independent"
     assert command[command.index("--run-name") + 1] == os.path.join("navigation", "DoorMaze", "diayn-i", "1")
     assert command[command.index("--total-timesteps") + 1] == "9600"
     assert threads == "1"
