@@ -549,9 +549,10 @@ def main(args):
                       f"{mi['mean']:>12.3f} [{mi['ci95'][0]:.3f}, {mi['ci95'][1]:.3f}]{len(sc['per_seed']):>6}"
                       + (f"{better:>18.2f}" if better is not None else ""))
     if "exploration_degradation" in report:
-        shares = report["exploration_degradation"]
+        shares = report["exploration_degradation"]  # drawn now, or kept from the file where the folders are gone
+        drawn = [int(seed) for seed in shares["rest_converged"] if not seed.startswith("mean")]
         print("\nDoorMaze right room (x > 0.5) visited, mean over seeds "
-              f"{seeds}, 50x50 / 10x10 cells: " + ", ".join(
+              f"{drawn}, 50x50 / 10x10 cells: " + ", ".join(
                   f"{key.replace('_', ' ')} {shares[key]['mean_cells_50']:.2f} / {shares[key]['mean_cells_10']:.2f}"
                   for key in shares))
     reused = sum(run["reused"] for run in runs)
