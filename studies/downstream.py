@@ -365,14 +365,23 @@ def sources_per_maze(args):
 
 def navigation_run(maze, algo, seed, args):
     """Train the navigation study's run of maze x algo x seed where its folder holds no finished run, exactly as
-    `studies/navigation.py --skip-existing` would, and record it in its results file."""
+    `studies/navigation.py --skip-existing` would, and record it in its results file unless that file has the run
+    already (a fresh clone has the entries but not the folders): the entry recorded first stays, and a re-run's
+    differences are printed (the same seed on another CPU can round differently and train to other skills)."""
     study = navigation.Args(mazes=(maze,), algos=(algo,), seeds=(seed,), skip_existing=True,
                             total_timesteps=args.navigation_timesteps)
     result, reused = navigation.run_one(maze, algo, seed, study)
     if result is None:
         sys.exit(f"downstream.py: the navigation run {navigation.run_dir(maze, algo, seed)} failed (its stdout.log)")
-    if not reused:
+    if reused:
+        return
+    recorded = navigation.recorded_run((maze, algo, seed), study)
+    if recorded is None:
         navigation.record(navigation.entry_of((maze, algo, seed), result, study), study)
+    elif recorded["state_coverage_repeats"] != result["state_coverage_repeats"]:
+        print(f"{maze} {algo} seed {seed}: trained again for its skills, SC {result['state_coverage']:.2f} MI "
+              f"{result['mutual_information']:.2f}; results/navigation.json keeps the run recorded first, SC "
+              f"{recorded['state_coverage']:.2f} MI {recorded['mutual_information']:.2f}", flush=True)
 
 
 def aggregate(entries):

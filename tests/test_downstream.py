@@ -179,10 +179,11 @@ def test_a_killed_study_keeps_its_finished_entries_and_goes_on_to_the_same_resul
     assert calls[4:] == ["tiny", "untrained", "flat"]
 
 
-def test_navigation_skills_are_trained_where_missing_recorded_and_then_reused(tmp_path, monkeypatch):
+def test_navigation_skills_are_trained_where_missing_recorded_and_then_reused(tmp_path, monkeypatch, capsys):
     """--navigation: the skills are the navigation study's run; where its folder holds none, the run is trained as
     studies/navigation.py trains it and recorded in results/navigation.json; an entry of the downstream file is
-    reused without the folder (a fresh clone)."""
+    reused without the folder (a fresh clone). A run trained again where the navigation file has it already (a
+    fresh clone's entries without their folders) leaves the entry recorded first, and says how the two differ."""
     flags = ["--mazes", "DoorMaze", "--navigation", "rest", "--navigation-timesteps", "38400", "--seeds", "1",
              "--total-timesteps", "600", "--num-envs", "8", "--controller-steps", "3", "--flat-steps", "25",
              "--eval-every", "300"]
@@ -201,3 +202,13 @@ def test_navigation_skills_are_trained_where_missing_recorded_and_then_reused(tm
     downstream.main(tyro.cli(downstream.Args, args=flags + ["--skip-existing"]))
     assert not os.path.exists("runs") and without_times(read("results/downstream_DoorMaze.json")["entries"]) == \
         without_times(first)
+    report = read("results/navigation.json")
+    report["runs"][0]["state_coverage_repeats"] = [0.01] * 3  # as the same seed trained on another CPU may end
+    with open("results/navigation.json", "w") as f:
+        json.dump(report, f)
+    capsys.readouterr()
+    downstream.main(tyro.cli(downstream.Args, args=flags))
+    assert os.path.isfile(os.path.join(folder, "checkpoint.pt"))  # trained again for its skills
+    [kept] = read("results/navigation.json")["runs"]
+    assert kept["state_coverage_repeats"] == [0.01] * 3
+    assert "DoorMaze rest seed 1: trained again for its skills" in capsys.readouterr().out
