@@ -164,14 +164,21 @@ def checkpoint_dir(env_id, algo):
 
 
 def write_report(runs, args, **extra):
+    """RESULTS: every run; `summary`, this study's settings (budget and --rest-args) summarised; `summaries`, every
+    setting the file holds, each summarised over its own runs, rest.py's MuJoCo defaults first."""
     runs = sorted(runs, key=lambda e: (e["seed"], e["env_id"], ("rest", "diayn", "dads").index(e["algo"])))
+    default = (rest.PRESETS["mujoco"]["total_timesteps"], "")
+    settings = sorted({key(e)[3:] for e in runs}, key=lambda setting: (setting != default, setting))
+    summaries = [dict(total_timesteps=steps, rest_args=flags,
+                      summary=summarise([e for e in runs if key(e)[3:] == (steps, flags)]))
+                 for steps, flags in settings]
     report = dict(command=" ".join(["python", "studies/locomotion.py", *sys.argv[1:]]),
                   rest_py_versions=sorted({e["rest_py"] for e in runs}),
                   metrics="x_coverage: distinct 1 m cells of floor(x) over 3 evaluation rollouts of every skill "
                           "(xy_coverage: of (floor(x), floor(y))); forward / backward / in place: a skill's mean "
                           "final x > 0.5 m, < -0.5 m, between; intervals: 95% percentile bootstrap over seeds",
                   summary=summarise([e for e in runs if key(e)[3:] == (args.total_timesteps, args.rest_args)]),
-                  **extra, runs=runs)
+                  summaries=summaries, **extra, runs=runs)
     os.makedirs("results", exist_ok=True)
     text = json.dumps(report, indent=1).encode()
     write_atomically(RESULTS, lambda f: f.write(text))

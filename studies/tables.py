@@ -4,7 +4,8 @@ a fresh clone prints is what the docs show.
     python studies/tables.py navigation                       # Figure 4: SC and MI with 95% intervals over seeds
     python studies/tables.py navigation --improvement         # ReST's probability of improvement, per maze
     python studies/tables.py navigation --file results/navigation_10M.json
-    python studies/tables.py locomotion                       # Figure 6: x coverage and mean max |x| per robot
+    python studies/tables.py locomotion                       # Figure 6: x coverage and mean max |x| per robot,
+                                                              # a table per budget and rest.py flags in the file
 
 A cell is the mean over seeds with its 95% percentile-bootstrap interval (studies/stats.py); bold marks the
 highest mean of a column; a cell of fewer seeds than the most in its table says how many it has.
@@ -77,17 +78,30 @@ def improvement_table(report):
     return markdown(["P(ReST > it), SC / MI"] + mazes, rows)
 
 
-def locomotion_table(report):
-    """Per robot and algorithm: x coverage (1 m cells) and mean max |x| with intervals, forward/backward/in place."""
+def locomotion_table(summary):
+    """Per robot and algorithm of one setting's summary: x coverage (1 m cells), and x-y coverage where a robot has
+    a y, and mean max |x|, with intervals; forward/backward/in place."""
+    planar = not any("xy_coverage" in c for per_algo in summary.values() for c in per_algo.values())
     rows = []
-    for env_id, per_algo in report["summary"].items():
-        best = max(c["x_coverage"]["mean"] for c in per_algo.values())
+    for env_id, per_algo in summary.items():
+        best = {metric: max(c[metric]["mean"] for c in per_algo.values() if metric in c)
+                for metric in ("x_coverage", "xy_coverage") if any(metric in c for c in per_algo.values())}
         for algo, c in per_algo.items():
-            rows.append([env_id, LABELS[algo], cell(c["x_coverage"], 1, c["x_coverage"]["mean"] == best),
-                         cell(c["mean_max_abs_x"], 2, False), f"{c['forward']} / {c['backward']} / {c['in_place']}",
-                         str(len(c["x_coverage"]["per_seed"]))])
-    return markdown(["robot", "algorithm", "x coverage (cells)", "mean max \\|x\\| (m)",
-                     "forward / backward / in place", "seeds"], rows)
+            xy = [] if planar else [cell(c["xy_coverage"], 1, c["xy_coverage"]["mean"] == best["xy_coverage"])
+                                    if "xy_coverage" in c else "-"]
+            rows.append([env_id, LABELS[algo], cell(c["x_coverage"], 1, c["x_coverage"]["mean"] == best["x_coverage"]),
+                         *xy, cell(c["mean_max_abs_x"], 2, False),
+                         f"{c['forward']} / {c['backward']} / {c['in_place']}", str(len(c["x_coverage"]["per_seed"]))])
+    return markdown(["robot", "algorithm", "x coverage (cells)", *([] if planar else ["x-y coverage (cells)"]),
+                     "mean max \\|x\\| (m)", "forward / backward / in place", "seeds"], rows)
+
+
+def locomotion_tables(report):
+    """One table per setting of the file (budget and rest.py flags), rest.py's MuJoCo defaults first."""
+    summaries = report.get("summaries") or [dict(summary=report["summary"])]
+    return "\n\n".join((f"{s['total_timesteps']:,} env steps" + (f", rest.py {s['rest_args']}" if s["rest_args"]
+                                                                  else "") + "\n\n" if "total_timesteps" in s else "")
+                        + locomotion_table(s["summary"]) for s in summaries)
 
 
 def main(args):
@@ -99,7 +113,7 @@ def main(args):
         print(f"tables.py: error: --file {path!r}: {error}", file=sys.stderr)
         sys.exit(2)
     if args.study == "locomotion":
-        print(locomotion_table(report))
+        print(locomotion_tables(report))
     elif args.improvement:
         print(improvement_table(report))
     else:

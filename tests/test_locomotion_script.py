@@ -100,6 +100,8 @@ def test_a_study_at_other_settings_keeps_the_shipped_checkpoints_and_its_own_ent
     assert "(reused)" not in out
     assert (tmp_path / "results" / "checkpoints" / "Hopper-v4__rest" / "eval.json").read_bytes() == shipped
     assert len(other["runs"]) == 4 + 2 and other["summary"]["Hopper-v4"]["rest"]["seeds"] == [1]
+    assert [(s["total_timesteps"], s["summary"]["Hopper-v4"]["rest"]["seeds"]) for s in other["summaries"]] == [
+        (640, [1, 2]), (768, [1])]  # every budget in the file, each over its own runs
     assert sorted(r["total_timesteps"] for r in other["runs"]) == [640] * 4 + [768] * 2
     assert all(r["env_steps"] == 768 for r in other["runs"] if r["total_timesteps"] == 768)
 

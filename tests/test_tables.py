@@ -57,14 +57,22 @@ def test_the_command_prints_the_file_s_tables_and_refuses_a_missing_file_in_one_
 
 
 def test_locomotion_table_reads_the_shipped_results_file():
+    """The shipped file's first summary is the paper's study, at rest.py's MuJoCo defaults; every setting in the
+    file gets its own table (Ant-v5's study at 500,000 steps has x-y coverage)."""
     with open(os.path.join(ROOT, "results", "locomotion.json")) as f:
         report = json.load(f)
-    lines = tables.locomotion_table(report).splitlines()
-    cells = sum(len(per_algo) for per_algo in report["summary"].values())
-    assert len(lines) == 2 + cells
-    hopper = report["summary"]["Hopper-v4"]["rest"]
+    first = report["summaries"][0]
+    assert (first["total_timesteps"], first["rest_args"]) == (1_000_000, "")
+    summary = first["summary"]
+    lines = tables.locomotion_table(summary).splitlines()
+    cells = sum(len(per_algo) for per_algo in summary.values())
+    assert len(lines) == 2 + cells and "x-y coverage" not in lines[0]
+    printed = tables.locomotion_tables(report)
+    assert printed.startswith("1,000,000 env steps\n\n" + "\n".join(lines))
+    assert printed.count("env steps\n\n| robot |") == len(report["summaries"])
+    hopper = summary["Hopper-v4"]["rest"]
     row = next(line for line in lines if line.startswith("| Hopper-v4 | ReST |"))
-    best = max(c["x_coverage"]["mean"] for c in report["summary"]["Hopper-v4"].values())
+    best = max(c["x_coverage"]["mean"] for c in summary["Hopper-v4"].values())
     mean = f"{hopper['x_coverage']['mean']:.1f}"
     assert f"{f'**{mean}**' if hopper['x_coverage']['mean'] == best else mean} [{hopper['x_coverage']['ci95'][0]:.1f}" \
         in row
