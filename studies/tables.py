@@ -97,11 +97,15 @@ def locomotion_table(summary):
 
 
 def locomotion_tables(report):
-    """One table per setting of the file (budget and rest.py flags), rest.py's MuJoCo defaults first."""
-    summaries = report.get("summaries") or [dict(summary=report["summary"])]
-    return "\n\n".join((f"{s['total_timesteps']:,} env steps" + (f", rest.py {s['rest_args']}" if s["rest_args"]
-                                                                  else "") + "\n\n" if "total_timesteps" in s else "")
-                        + locomotion_table(s["summary"]) for s in summaries)
+    """One table per setting of the file (budget and rest.py flags), rest.py's MuJoCo defaults first, each under a
+    line naming its setting; a file without `summaries` has one table, of its `summary`."""
+    if "summaries" not in report:
+        return locomotion_table(report["summary"])
+    tables = []
+    for setting in report["summaries"]:
+        flags = f", rest.py {setting['rest_args']}" if setting["rest_args"] else ""
+        tables.append(f"{setting['total_timesteps']:,} env steps{flags}\n\n{locomotion_table(setting['summary'])}")
+    return "\n\n".join(tables)
 
 
 def main(args):
