@@ -113,10 +113,10 @@ def test_capture_video_is_refused_where_nothing_is_rendered(tmp_path):
 
 @pytest.mark.parametrize("algo", ["rest", "diayn"])
 def test_shipped_hopper_checkpoints_evaluate_to_their_eval_json(tmp_path, algo):
-    """Issue 6: the evaluation-only runs in results/checkpoints (notebook 03 loads them) load, evaluate to the same
-    eval.json every time, and reproduce their shipped numbers on a CPU that rounds as the one that evaluated them.
-    Another CPU can round differently, and 1,000 MuJoCo steps amplify it (docs/implementation_details.md, rest.py
-    11): there the last check is reported as an expected failure, not passed."""
+    """Issue 6: the evaluation-only runs in results/checkpoints (notebook 03 loads them) load and evaluate to the
+    same eval.json every time. Their shipped numbers come back only on a CPU that rounds as the one that evaluated
+    them (another rounds differently, and 1,000 MuJoCo steps amplify it: docs/implementation_details.md, rest.py
+    11), so that equality is reported, not asserted: an expected failure naming the keys that differ."""
     shipped = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "results", "checkpoints",
                            f"Hopper-v4__{algo}")
     copy = tmp_path / algo
