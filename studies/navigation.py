@@ -258,20 +258,21 @@ def record(entry, args):
         write_report(runs + [entry], args)
 
 
+def recorded_report(args):
+    """The results file as it stands, where it is of this budget; else {}."""
+    if not os.path.isfile(results_path(args)):
+        return {}
+    with open(results_path(args)) as f:
+        report = json.load(f)
+    return report if report.get("total_timesteps") == args.total_timesteps else {}
+
+
 def write_report(runs, args, **extra):
     """results/<name>.json: the runs of this budget aggregated, every recorded run listed. What only a study's end
     writes (Figure 1's shares, the workers, the wall time) is kept from the file it replaces, of the same budget,
     until a study's end writes it anew: a run recorded on its own, or a study's end without the run folders of
     Figure 1, does not drop it."""
     here = [r for r in runs if r["total_timesteps"] == args.total_timesteps]
-    previous = {}
-    if os.path.isfile(results_path(args)):
-        with open(results_path(args)) as f:
-            previous = json.load(f)
-    own = ("total_timesteps", "seeds", "rest_py_versions", "command", "metrics", "train_seconds_total", "aggregates",
-           "curves", "runs")
-    if previous.get("total_timesteps") == args.total_timesteps:
-        extra = {**{key: value for key, value in previous.items() if key not in own}, **extra}
     report = dict(total_timesteps=args.total_timesteps, seeds=sorted({r["seed"] for r in here}),
                   rest_py_versions=sorted({r["rest_py"] for r in here}, key=str),
                   command=" ".join(["python", "studies/navigation.py", *sys.argv[1:]]),
@@ -280,9 +281,10 @@ def write_report(runs, args, **extra):
                           "rest_improvement_probability: share of seed pairs in which ReST's value is higher; "
                           "curves: the same at every evaluation of training",
                   train_seconds_total=sum(r["train_seconds"] for r in here),
-                  aggregates=aggregate(here), curves=curves(here), **extra,
-                  runs=sorted(runs, key=lambda r: (r["total_timesteps"], r["seed"], r["maze"], list(ALGOS).index(
-                      r["algo"]) if r["algo"] in ALGOS else 0)))
+                  aggregates=aggregate(here), curves=curves(here), **extra)
+    report.update({key: value for key, value in recorded_report(args).items() if key not in report and key != "runs"})
+    report["runs"] = sorted(runs, key=lambda r: (r["total_timesteps"], r["seed"], r["maze"], list(ALGOS).index(
+        r["algo"]) if r["algo"] in ALGOS else 0))
     os.makedirs("results", exist_ok=True)
     text = json.dumps(report, indent=1).encode()
     write_atomically(results_path(args), lambda f: f.write(text))
@@ -428,12 +430,15 @@ def position_counts(trajectories, bins):
     return counts
 
 
-def exploration_degradation(seeds, path, name="navigation"):
+def exploration_degradation(seeds, path, name="navigation", kept=None):
     """Figure 1 on DoorMaze: (a) where DIAYN's skills went during training, (b) DIAYN's converged skills,
     (c) ReST's converged skills, with the share of the right room each visits, on rest.py's 50 x 50
-    training-visitation grid and on the 10 x 10 metric grid; the figure draws the first seed."""
+    training-visitation grid and on the 10 x 10 metric grid, for `seeds` (their run folders are here).
+    `kept`: the shares recorded before; their other seeds stay, and the means are over all. The figure draws
+    the lowest seed; where a kept seed is lower (its folders gone), the figure is left as it is."""
     fine, coarse = rest.VISITATION_BINS, mazes.DEFAULT_BINS
-    shares = {"diayn_training": {}, "diayn_converged": {}, "rest_converged": {}}
+    shares = {key: {seed: share for seed, share in (kept or {}).get(key, {}).items() if not seed.startswith("mean")}
+              for key in ("diayn_training", "diayn_converged", "rest_converged")}
     drawn = {}
     for seed in seeds:
         visitation = np.load(os.path.join(run_dir("DoorMaze", "diayn", seed, name), "training_visitation.npy"))
@@ -450,9 +455,13 @@ def exploration_degradation(seeds, path, name="navigation"):
                 drawn[algo] = trajectories
         if seed == seeds[0]:
             drawn["visitation"] = visitation
+    measured = sorted(int(seed) for seed in shares["rest_converged"])
     for key in shares:
+        shares[key] = {str(s): shares[key][str(s)] for s in measured}
         for grid in ("cells_50", "cells_10"):
-            shares[key][f"mean_{grid}"] = float(np.mean([shares[key][str(s)][grid] for s in seeds]))
+            shares[key][f"mean_{grid}"] = float(np.mean([shares[key][str(s)][grid] for s in measured]))
+    if measured[0] < seeds[0]:
+        return shares
 
     seed, first = seeds[0], str(seeds[0])
     fig, axes = plt.subplots(1, 3, figsize=(10.5, 4.1), layout="constrained")
@@ -532,7 +541,8 @@ def main(args):
         run_dir("DoorMaze", algo, s, args.name), "training_visitation.npy")) for algo in ("diayn", "rest"))]
     if seeds:
         report["exploration_degradation"] = exploration_degradation(
-            seeds, f"results/{prefix}exploration_degradation.png", args.name)
+            seeds, f"results/{prefix}exploration_degradation.png", args.name,
+            kept=recorded_report(args).get("exploration_degradation"))
     report["wall_seconds"] = time.time() - start
     with results_lock:
         report = write_report(others + [{k: v for k, v in r.items() if k != "reused"} for r in runs], args,

@@ -217,6 +217,44 @@ def test_a_run_recorded_on_its_own_keeps_what_only_the_study_s_end_writes(tmp_pa
     assert len(report()["runs"]) == 3
 
 
+def test_figure_1_keeps_the_shares_of_seeds_measured_before_and_draws_the_lowest_seed(tmp_path, monkeypatch):
+    """A study's end measures Figure 1's right-room shares on the seeds whose DoorMaze folders are here: the seeds
+    recorded before stay, the means are over all of them, and the figure, of the lowest seed, is left as it is
+    where that seed's folders are gone (a fresh clone running seed 5 does not redraw it from seed 5)."""
+    monkeypatch.chdir(tmp_path)
+    bins = navigation.rest.VISITATION_BINS
+
+    def folders(seed, right_room):  # DIAYN's training visitation: its left room, and its right room or not
+        for algo in ("diayn", "rest"):
+            os.makedirs(navigation.run_dir("DoorMaze", algo, seed))
+        visitation = np.zeros((2, bins, bins))
+        visitation[0, :bins // 2] = 1
+        visitation[1, bins // 2:] = right_room
+        np.save(os.path.join(navigation.run_dir("DoorMaze", "diayn", seed), "training_visitation.npy"), visitation)
+
+    # every converged skill: one step from the left room's middle to the right room's
+    monkeypatch.setattr(navigation, "converged_trajectories", lambda directory: [[np.array([[0.25, 0.5],
+                                                                                            [0.75, 0.5]])]])
+    keys = ("diayn_training", "diayn_converged", "rest_converged")
+    kept = {key: {"1": {"cells_50": 0.9, "cells_10": 0.8}, "mean_cells_50": 0.9, "mean_cells_10": 0.8}
+            for key in keys}
+    figure = tmp_path / "figure1.png"
+    figure.write_bytes(b"seed 1's figure")
+    folders(5, right_room=1)
+    shares = navigation.exploration_degradation([5], str(figure), kept=kept)
+    assert all(shares[key]["1"] == kept[key]["1"] for key in keys)
+    assert shares["diayn_training"]["5"] == {"cells_50": 1.0, "cells_10": 1.0}
+    assert shares["rest_converged"]["5"] == {"cells_50": 1 / (bins * bins / 2), "cells_10": 1 / 50}
+    assert shares["diayn_training"]["mean_cells_50"] == pytest.approx((0.9 + 1.0) / 2)
+    assert shares["rest_converged"]["mean_cells_10"] == pytest.approx((0.8 + 1 / 50) / 2)
+    assert figure.read_bytes() == b"seed 1's figure"
+    folders(1, right_room=0)
+    shares = navigation.exploration_degradation([1, 5], str(figure), kept=shares)
+    assert shares["diayn_training"]["1"] == {"cells_50": 0.0, "cells_10": 0.0}  # measured again, not kept
+    assert shares["diayn_training"]["mean_cells_50"] == pytest.approx(0.5)
+    assert figure.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
 def test_a_study_stopped_in_the_middle_of_a_run_goes_on_from_its_checkpoint_to_the_uninterrupted_result(tmp_path,
                                                                                                       monkeypatch):
     """A study killed while a run trains (the study and its rest.py at once, as when a machine stops) does not
