@@ -77,3 +77,28 @@ def test_locomotion_table_reads_the_shipped_results_file():
     assert f"{f'**{mean}**' if hopper['x_coverage']['mean'] == best else mean} [{hopper['x_coverage']['ci95'][0]:.1f}" \
         in row
     assert row.endswith(f"| {hopper['forward']} / {hopper['backward']} / {hopper['in_place']} | 3 |")
+
+
+def test_the_readme_s_and_docs_navigation_tables_are_the_shipped_results_file_s():
+    """The README's Figure 4 table and docs/results.md's SC, MI and probability tables hold the cells that
+    `python studies/tables.py navigation` (and `--improvement`) prints from results/navigation.json (the first
+    column's labels may be spelled out)."""
+    with open(os.path.join(ROOT, "results", "navigation.json")) as f:
+        report = json.load(f)
+
+    def cells(table):  # the header and every row's cells but the label
+        return [line.split(" | ")[1:] for line in table.strip().splitlines() if not line.startswith("|---")]
+
+    def table_in(text, header):  # the Markdown table whose header row starts so
+        lines = text[text.index(header):].splitlines()
+        return "\n".join(lines[:next(i for i, line in enumerate(lines) if not line.startswith("|"))])
+
+    sc, mi = (tables.navigation_table(report, metric) for metric in ("state_coverage", "mutual_information"))
+    improvement = tables.improvement_table(report)
+    with open(os.path.join(ROOT, "README.md")) as f:
+        assert cells(table_in(f.read(), "| SC | DoorMaze")) == cells(sc)
+    with open(os.path.join(ROOT, "docs", "results.md")) as f:
+        docs = f.read()
+    assert cells(table_in(docs, "| SC | DoorMaze")) == cells(sc)
+    assert cells(table_in(docs, "| MI (nats, max 2.30) | DoorMaze")) == cells(mi)
+    assert cells(table_in(docs, "| P(ReST > it), SC / MI | DoorMaze")) == cells(improvement)
