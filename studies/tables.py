@@ -6,6 +6,7 @@ a fresh clone prints is what the docs show.
     python studies/tables.py navigation --file results/navigation_10M.json
     python studies/tables.py locomotion                       # Figure 6: x coverage and mean max |x| per robot,
                                                               # a table per budget and rest.py flags in the file
+    python studies/tables.py halfcheetah                      # the HalfCheetah tests: every arm beside its controls
 
 A cell is the mean over seeds with its 95% percentile-bootstrap interval (studies/stats.py); bold marks the
 highest mean of a column; a cell of fewer seeds than the most in its table says how many it has.
@@ -21,6 +22,7 @@ import tyro
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
+from studies.halfcheetah import TESTS  # noqa: E402
 from studies.navigation import LABELS  # noqa: E402
 
 MAZE_ORDER = ("DoorMaze", "CenterMaze", "4RoomMaze", "9RoomMaze")
@@ -29,8 +31,8 @@ METRICS = {"state_coverage": ("SC", 2), "mutual_information": ("MI (nats)", 2)}
 
 @dataclass
 class Args:
-    study: tyro.conf.Positional[Literal["navigation", "locomotion"]]
-    """which results file's table: navigation (results/navigation.json) or locomotion (results/locomotion.json)"""
+    study: tyro.conf.Positional[Literal["navigation", "locomotion", "halfcheetah"]]
+    """which results file's table: navigation, locomotion or halfcheetah (results/<study>.json)"""
     file: Optional[str] = None
     """another results file of the same study (e.g. results/navigation_10M.json)"""
     improvement: bool = False
@@ -108,6 +110,25 @@ def locomotion_tables(report):
     return "\n\n".join(tables)
 
 
+def halfcheetah_table(report):
+    """Per test of the HalfCheetah study, each arm (what it changes) and, below it, the controls it is read against:
+    the locomotion study's runs of the same seeds on the unchanged robot."""
+    def numbers(c):
+        return [cell(c["x_coverage"], 1, False), cell(c["mean_max_abs_x"], 2, False),
+                f"{c['forward']} / {c['backward']} / {c['in_place']}", ", ".join(map(str, c["seeds"]))]
+
+    rows = []
+    for test, entry in report["summary"].items():
+        for arm, c in entry["arms"].items():
+            env_id, algo, flags, steps = TESTS[test][0][arm]
+            steps = "" if steps == 1_000_000 else f", {steps / 1e6:g}M env steps"
+            rows.append([test, " ".join([LABELS[algo], *flags]) + steps, env_id, *numbers(c)])
+        for algo, c in entry["controls"].items():
+            rows.append([test, f"control: {LABELS[algo]}", entry["control_env"], *numbers(c)])
+    return markdown(["test", "arm", "robot", "x coverage (cells)", "mean max \\|x\\| (m)",
+                     "forward / backward / in place", "seeds"], rows)
+
+
 def main(args):
     path = args.file or f"results/{args.study}.json"
     try:
@@ -118,6 +139,8 @@ def main(args):
         sys.exit(2)
     if args.study == "locomotion":
         print(locomotion_tables(report))
+    elif args.study == "halfcheetah":
+        print(halfcheetah_table(report))
     elif args.improvement:
         print(improvement_table(report))
     else:

@@ -102,3 +102,28 @@ def test_the_readme_s_and_docs_navigation_tables_are_the_shipped_results_file_s(
     assert cells(table_in(docs, "| SC | DoorMaze")) == cells(sc)
     assert cells(table_in(docs, "| MI (nats, max 2.30) | DoorMaze")) == cells(mi)
     assert cells(table_in(docs, "| P(ReST > it), SC / MI | DoorMaze")) == cells(improvement)
+
+
+def test_halfcheetah_table_names_what_each_arm_changes_and_puts_its_controls_below_it(tmp_path):
+    def summary(coverage, seeds=(1, 2)):
+        stats = dict(per_seed=[coverage] * len(seeds), mean=coverage, ci95=[coverage - 1, coverage + 1])
+        return dict(seeds=list(seeds), x_coverage=stats, mean_max_abs_x=dict(stats, mean=coverage / 4), forward=3,
+                    backward=1, in_place=16)
+
+    report = dict(summary={
+        "alpha": dict(arms={"rest_alpha_100": summary(30.0)}, control_env="HalfCheetah-v4",
+                      controls={"rest": summary(25.0), "diayn": summary(27.0)}),
+        "budget": dict(arms={"diayn_3M": summary(40.0, seeds=(1,))}, control_env="HalfCheetah-v4",
+                       controls={"diayn": summary(26.0, seeds=(1,))})})
+    lines = tables.halfcheetah_table(report).splitlines()
+    assert lines[0].startswith("| test | arm | robot | x coverage (cells) |")
+    assert lines[2] == "| alpha | ReST --alpha 100 | HalfCheetah-v4 | 30.0 [29.0, 31.0] | 7.50 [29.00, 31.00] | " \
+                       "3 / 1 / 16 | 1, 2 |"
+    assert [line.split(" | ")[1] for line in lines[3:]] == ["control: ReST", "control: DIAYN",
+                                                            "DIAYN, 3M env steps", "control: DIAYN"]
+    assert lines[-1].endswith("| 1 |")
+    path = tmp_path / "halfcheetah.json"
+    path.write_text(json.dumps(report))
+    out = subprocess.run([sys.executable, os.path.join(ROOT, "studies", "tables.py"), "halfcheetah", "--file",
+                          str(path)], capture_output=True, text=True, check=True).stdout
+    assert out.strip() == "\n".join(lines)
