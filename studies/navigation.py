@@ -45,7 +45,7 @@ import mazes  # noqa: E402
 import rest  # noqa: E402
 from runs import write_atomically  # noqa: E402
 from studies import cluster  # noqa: E402
-from studies.runner import (finished_and_failed, print_failure, reporting, rest_version,  # noqa: E402
+from studies.runner import (STARTED, finished_and_failed, print_failure, reporting,  # noqa: E402
                             run_jobs, start_or_resume, train)
 from studies.stats import interval, probability_of_improvement  # noqa: E402
 
@@ -115,8 +115,9 @@ def final_steps(total_timesteps):
 
 
 def read_version(directory):
-    path = Path(directory, "rest.py.blob")
-    return path.read_text().strip() if path.is_file() else None
+    """The blob id of the rest.py the run in directory was started with (its study_command.json), or None."""
+    path = Path(directory, STARTED)
+    return json.loads(path.read_text())["rest_py"] if path.is_file() else None
 
 
 def read_eval(directory):
@@ -142,15 +143,7 @@ def start_afresh(maze, algo, seed, args, directory=None, flags=()):
     """Empty the run's folder (runner.start_or_resume, never resuming) and return the rest.py command that trains
     and evaluates the run (a Ray task's)."""
     directory = directory or run_dir(maze, algo, seed, args.name)
-    command = start_or_resume(command_of(maze, algo, seed, args, directory, flags), directory, False)
-    record_version(directory)
-    return command
-
-
-def record_version(directory):
-    """The blob id of the rest.py the run is trained with, in its folder (rest.py.blob)."""
-    with open(os.path.join(directory, "rest.py.blob"), "w") as f:
-        f.write(rest_version())
+    return start_or_resume(command_of(maze, algo, seed, args, directory, flags), directory, False)
 
 
 def command_of(maze, algo, seed, args, directory, flags=()):
@@ -178,7 +171,6 @@ def run_one(maze, algo, seed, args, directory=None, flags=()):
     if result is not None:
         return result, True
     command = start_or_resume(command_of(maze, algo, seed, args, directory, flags), directory, args.skip_existing)
-    record_version(directory)
     return ended(maze, algo, seed, train(command, directory), directory), False
 
 

@@ -19,6 +19,7 @@ SCRIPT = os.path.join(ROOT, "studies", "navigation.py")
 spec = importlib.util.spec_from_file_location("navigation", SCRIPT)
 navigation = importlib.util.module_from_spec(spec)
 spec.loader.exec_module(navigation)
+from studies.runner import rest_version  # noqa: E402
 
 
 def fake_run(maze, algo, seed, sc, mi):
@@ -106,7 +107,7 @@ def test_run_one_reuses_only_finished_runs_and_records_the_rest_py_it_starts(tmp
     assert command[command.index("--run-name") + 1] == os.path.join("navigation", "DoorMaze", "diayn-i", "1")
     assert command[command.index("--total-timesteps") + 1] == "9600"
     assert threads == "1"
-    assert navigation.read_version(directory) == navigation.rest_version()
+    assert navigation.read_version(directory) == rest_version()
 
 
 def test_tiny_study_writes_every_output(tmp_path):
@@ -122,7 +123,7 @@ def test_tiny_study_writes_every_output(tmp_path):
     assert all(len(r["state_coverage_repeats"]) == 3 for r in report["runs"])
     assert report["aggregates"]["DoorMaze"]["rest"]["state_coverage"]["per_seed"].keys() == {"1"}
     assert report["curves"]["DoorMaze"]["rest"]["env_steps"][-1] == 38400
-    assert report["rest_py_versions"] == [navigation.rest_version()]
+    assert report["rest_py_versions"] == [rest_version()]
     for key in ("diayn_training", "diayn_converged", "rest_converged"):
         assert 0.0 <= report["exploration_degradation"][key]["1"]["cells_50"] <= 1.0
     for name in ("navigation.png", "navigation_curves.png", "DoorMaze.png", "exploration_degradation.png"):

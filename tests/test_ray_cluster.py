@@ -131,7 +131,7 @@ def test_a_navigation_study_on_ray_writes_what_the_local_study_writes(navigation
     for algo in ("rest", "diayn"):
         folders = [tmp_path / "local" / navigation.run_dir("DoorMaze", algo, 1),
                    remote_folder / navigation.run_dir("DoorMaze", algo, 1)]
-        for name in ("eval.json", "training_visitation.npy", "rest.py.blob"):
+        for name in ("eval.json", "training_visitation.npy", "study_command.json"):
             assert (folders[0] / name).read_bytes() == (folders[1] / name).read_bytes(), name
         for name in ("checkpoint.pt", "skills.png", "stdout.log"):
             assert (folders[1] / name).stat().st_size > 0, name
