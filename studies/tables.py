@@ -121,8 +121,8 @@ def halfcheetah_table(report):
     for test, entry in report["summary"].items():
         for arm, c in entry["arms"].items():
             env_id, algo, flags, steps = TESTS[test][0][arm]
-            steps = "" if steps == 1_000_000 else f", {steps / 1e6:g}M env steps"
-            rows.append([test, " ".join([LABELS[algo], *flags]) + steps, env_id, *numbers(c)])
+            budget = "" if steps == 1_000_000 else f", {steps / 1e6:g}M env steps"
+            rows.append([test, " ".join([LABELS[algo], *flags]) + budget, env_id, *numbers(c)])
         for algo, c in entry["controls"].items():
             rows.append([test, f"control: {LABELS[algo]}", entry["control_env"], *numbers(c)])
     return markdown(["test", "arm", "robot", "x coverage (cells)", "mean max \\|x\\| (m)",
