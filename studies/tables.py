@@ -7,6 +7,7 @@ a fresh clone prints is what the docs show.
     python studies/tables.py locomotion                       # Figure 6: x coverage and mean max |x| per robot,
                                                               # a table per budget and rest.py flags in the file
     python studies/tables.py halfcheetah                      # the HalfCheetah tests: every arm beside its controls
+    python studies/tables.py sensitivity                      # ReST's and DIAYN's 3 x 3 grids per maze, and the claim
 
 A cell is the mean over seeds with its 95% percentile-bootstrap interval (studies/stats.py); bold marks the
 highest mean of a column; a cell of fewer seeds than the most in its table says how many it has.
@@ -22,6 +23,7 @@ import tyro
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
+import rest  # noqa: E402
 from studies.halfcheetah import TESTS  # noqa: E402
 from studies.navigation import LABELS  # noqa: E402
 
@@ -31,8 +33,8 @@ METRICS = {"state_coverage": ("SC", 2), "mutual_information": ("MI (nats)", 2)}
 
 @dataclass
 class Args:
-    study: tyro.conf.Positional[Literal["navigation", "locomotion", "halfcheetah"]]
-    """which results file's table: navigation, locomotion or halfcheetah (results/<study>.json)"""
+    study: tyro.conf.Positional[Literal["navigation", "locomotion", "halfcheetah", "sensitivity"]]
+    """which results file's table: navigation, locomotion, halfcheetah or sensitivity (results/<study>.json)"""
     file: Optional[str] = None
     """another results file of the same study (e.g. results/navigation_10M.json)"""
     improvement: bool = False
@@ -129,6 +131,44 @@ def halfcheetah_table(report):
                      "forward / backward / in place", "seeds"], rows)
 
 
+def sensitivity_tables(report):
+    """Per maze and grid of the sensitivity study, its 3 x 3 cells as a table (rows the grid's first setting, columns
+    its second), each cell SC and MI with their intervals over seeds, the default setting's cell in bold; per maze the
+    claim: how many of ReST's cells have a mean SC above DIAYN's best cell's mean and above its interval's upper end."""
+    most = max(len(c["state_coverage"]["per_seed"]) for per_grid in report["cells"].values()
+               for grid_cells in per_grid.values() for c in grid_cells)
+    parts = []
+    for maze, per_grid in report["cells"].items():
+        for grid, grid_cells in per_grid.items():
+            spec = report["grids"][grid]
+            row, column = spec["rows"], spec["columns"]
+            found = {(c[row], c[column]): c for c in grid_cells}
+
+            def text(c, default):
+                numbers = "; ".join(cell(c[metric], 2, False) for metric in METRICS)
+                seeds = len(c["state_coverage"]["per_seed"])
+                return (f"**{numbers}**" if default else numbers) + (f" ({seeds} seed{'s' * (seeds > 1)})"
+                                                                     if seeds < most else "")
+
+            rows = [[f"{row} {r:g}"] + [text(found[r, k], (r, k) == (rest.PRESETS["maze"][row],
+                                                                                  rest.PRESETS["maze"][column]))
+                                        if (r, k) in found else "" for k in spec["column_values"]]
+                    for r in spec["row_values"]]
+            header = [f"{maze}, {LABELS[grid]}: SC; MI (nats)"] + [f"{column} {k:g}" for k in spec["column_values"]]
+            parts.append(markdown(header, rows))
+        if maze in report["claim"]:
+            reading = report["claim"][maze]
+            best, count = reading["diayn_best"], reading["rest_cells"]
+            sc = best["state_coverage"]
+            where = ", ".join(f"{name} {best[name]:g}" for name in (report["grids"]["diayn"]["rows"],
+                                                                     report["grids"]["diayn"]["columns"]))
+            parts.append(f"{maze}: DIAYN's best cell ({where}) has SC {sc['mean']:.2f} [{sc['ci95'][0]:.2f}, "
+                         f"{sc['ci95'][1]:.2f}]; ReST's cells above its mean: "
+                         f"{round(reading['share_above_mean'] * count)} of {count}, above its upper end: "
+                         f"{round(reading['share_above_upper'] * count)} of {count}.")
+    return "\n\n".join(parts)
+
+
 def main(args):
     path = args.file or f"results/{args.study}.json"
     try:
@@ -141,6 +181,10 @@ def main(args):
         print(locomotion_tables(report))
     elif args.study == "halfcheetah":
         print(halfcheetah_table(report))
+    elif args.study == "sensitivity":
+        seeds = sorted({run["seed"] for run in report["runs"] if run["total_timesteps"] == report["total_timesteps"]})
+        print(f"{report['total_timesteps']:,} env steps, seeds {seeds}; bold: rest.py's maze default\n")
+        print(sensitivity_tables(report))
     elif args.improvement:
         print(improvement_table(report))
     else:

@@ -127,3 +127,35 @@ def test_halfcheetah_table_names_what_each_arm_changes_and_puts_its_controls_bel
     out = subprocess.run([sys.executable, os.path.join(ROOT, "studies", "tables.py"), "halfcheetah", "--file",
                           str(path)], capture_output=True, text=True, check=True).stdout
     assert out.strip() == "\n".join(lines)
+
+
+def test_sensitivity_tables_lay_each_grid_out_as_rows_by_columns_with_the_default_in_bold(tmp_path, monkeypatch):
+    """Per maze and grid a table: rows the first setting, columns the second, each cell SC; MI with intervals, rest.py's
+    maze default in bold, a cell of fewer seeds says so; below the maze, the claim's counts (ReST's cells above DIAYN's
+    best cell's mean and its upper end)."""
+    from studies import sensitivity
+
+    def run(algo, row, column, seed, sc):
+        names = sensitivity.GRIDS[algo]
+        return {"maze": "DoorMaze", "algo": algo, names[0]: row, names[1]: column, "seed": seed, "total_timesteps": 1000,
+                "state_coverage_repeats": [sc] * 3, "mutual_information_repeats": [2 * sc] * 3, "rest_py": "x"}
+
+    runs = [run("rest", 1.0, 3.0, 1, 0.6), run("rest", 1.0, 3.0, 2, 0.8), run("rest", 3.0, 3.0, 1, 0.3),
+            run("rest", 3.0, 3.0, 2, 0.5), run("diayn", 3e-3, 10, 1, 0.5), run("diayn", 3e-3, 10, 2, 0.5),
+            run("diayn", 3e-3, 30, 1, 0.2)]
+    args = sensitivity.Args(mazes=("DoorMaze",), alpha=(1.0, 3.0), rnd_frequency=(3.0, 10.0),
+                            model_learning_rate=(3e-3,), model_steps=(10, 30), seeds=(1, 2), total_timesteps=1000)
+    monkeypatch.chdir(tmp_path)
+    report = sensitivity.write_report(runs, args)
+    parts = tables.sensitivity_tables(report).split("\n\n")
+    assert len(parts) == 3  # ReST's grid, DIAYN's grid, the claim
+    rest_lines, diayn_lines = parts[0].splitlines(), parts[1].splitlines()
+    assert rest_lines[0] == "| DoorMaze, ReST: SC; MI (nats) | rnd_frequency 3 | rnd_frequency 10 |"
+    low, high = report["cells"]["DoorMaze"]["rest"][0]["state_coverage"]["ci95"]
+    assert rest_lines[2].startswith(f"| alpha 1 | **0.70 [{low:.2f}, {high:.2f}]; 1.40 [")  # the default: bold
+    assert rest_lines[2].endswith("|  |") and rest_lines[3].startswith("| alpha 3 | 0.40 [")  # no run: empty cell
+    assert diayn_lines[2] == "| model_learning_rate 0.003 | **0.50 [0.50, 0.50]; 1.00 [1.00, 1.00]** | " \
+                             "0.20 [0.20, 0.20]; 0.40 [0.40, 0.40] (1 seed) |"
+    # DIAYN's best is 0.50 [0.50, 0.50]: ReST's 0.70 is above its mean and upper end, 0.40 neither
+    assert parts[2] == "DoorMaze: DIAYN's best cell (model_learning_rate 0.003, model_steps 10) has SC 0.50 " \
+                       "[0.50, 0.50]; ReST's cells above its mean: 1 of 2, above its upper end: 1 of 2."
