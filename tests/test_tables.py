@@ -159,3 +159,16 @@ def test_sensitivity_tables_lay_each_grid_out_as_rows_by_columns_with_the_defaul
     # DIAYN's best is 0.50 [0.50, 0.50]: ReST's 0.70 is above its mean and upper end, 0.40 neither
     assert parts[2] == "DoorMaze: DIAYN's best cell (model_learning_rate 0.003, model_steps 10) has SC 0.50 " \
                        "[0.50, 0.50]; ReST's cells above its mean: 1 of 2, above its upper end: 1 of 2."
+
+
+def test_the_docs_halfcheetah_table_is_the_shipped_results_file_s():
+    """docs/results.md's table of the HalfCheetah tests is what `python studies/tables.py halfcheetah` prints from
+    results/halfcheetah.json, row for row."""
+    with open(os.path.join(ROOT, "results", "halfcheetah.json")) as f:
+        printed = tables.halfcheetah_table(json.load(f))
+    with open(os.path.join(ROOT, "docs", "results.md")) as f:
+        docs = f.read()
+    header = printed.splitlines()[0]
+    lines = docs[docs.index(header):].splitlines()
+    shown = lines[:next(i for i, line in enumerate(lines) if not line.startswith("|"))]
+    assert shown == printed.splitlines()
