@@ -182,7 +182,8 @@ def main(args):
     elif args.study == "halfcheetah":
         print(halfcheetah_table(report))
     elif args.study == "sensitivity":
-        seeds = sorted({run["seed"] for run in report["runs"] if run["total_timesteps"] == report["total_timesteps"]})
+        seeds = sorted({int(seed) for per_grid in report["cells"].values() for grid_cells in per_grid.values()
+                        for c in grid_cells for seed in c["state_coverage"]["per_seed"]})  # those the cells are of
         print(f"{report['total_timesteps']:,} env steps, seeds {seeds}; bold: rest.py's maze default\n")
         print(sensitivity_tables(report))
     elif args.improvement:
