@@ -172,3 +172,20 @@ def test_the_docs_halfcheetah_table_is_the_shipped_results_file_s():
     lines = docs[docs.index(header):].splitlines()
     shown = lines[:next(i for i, line in enumerate(lines) if not line.startswith("|"))]
     assert shown == printed.splitlines()
+
+
+def test_the_docs_sensitivity_tables_are_the_shipped_results_file_s():
+    """docs/results.md's grids and claim lines of the sensitivity study are what `python studies/tables.py
+    sensitivity` prints from results/sensitivity.json."""
+    with open(os.path.join(ROOT, "results", "sensitivity.json")) as f:
+        parts = tables.sensitivity_tables(json.load(f)).split("\n\n")
+    with open(os.path.join(ROOT, "docs", "results.md")) as f:
+        docs = f.read()
+    for part in parts:
+        if part.startswith("|"):  # a grid: the docs' table under the same header, row for row
+            printed = part.splitlines()
+            lines = docs[docs.index(printed[0]):].splitlines()
+            assert lines[:next(i for i, line in enumerate(lines) if not line.startswith("|"))] == printed
+        else:  # a maze's claim line, as printed (the docs may wrap it)
+            assert part in " ".join(docs.split())
+    assert sum(part.startswith("|") for part in parts) == 4  # 2 mazes x 2 grids
