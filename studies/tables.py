@@ -47,6 +47,11 @@ def cell(stats, digits, best):
     return f"{f'**{mean}**' if best else mean} [{low:.{digits}f}, {high:.{digits}f}]"
 
 
+def fewer_seeds(seeds, most):
+    """What a cell of fewer seeds than its table's most (a study under way) adds: how many it has."""
+    return f" ({seeds} seed{'s' * (seeds > 1)})" if seeds < most else ""
+
+
 def markdown(header, rows):
     lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
     return "\n".join(lines + ["| " + " | ".join(row) + " |" for row in rows])
@@ -64,8 +69,7 @@ def navigation_table(report, metric):
     def text(m, a):  # a cell of fewer seeds than the table's most (a study under way) says how many it has
         stats = table[m][a][metric]
         seeds = len(stats["per_seed"])
-        return cell(stats, digits, stats["mean"] == best[m]) + (f" ({seeds} seed{'s' * (seeds > 1)})" if seeds < most
-                                                                else "")
+        return cell(stats, digits, stats["mean"] == best[m]) + fewer_seeds(seeds, most)
 
     rows = [[LABELS[a]] + [text(m, a) if a in table[m] else "" for m in mazes] for a in algos]
     return markdown([name] + mazes, rows)
@@ -147,8 +151,7 @@ def sensitivity_tables(report):
             def text(c, default):
                 numbers = "; ".join(cell(c[metric], 2, False) for metric in METRICS)
                 seeds = len(c["state_coverage"]["per_seed"])
-                return (f"**{numbers}**" if default else numbers) + (f" ({seeds} seed{'s' * (seeds > 1)})"
-                                                                     if seeds < most else "")
+                return (f"**{numbers}**" if default else numbers) + fewer_seeds(seeds, most)
 
             rows = [[f"{row} {r:g}"] + [text(found[r, k], (r, k) == (rest.PRESETS["maze"][row],
                                                                                   rest.PRESETS["maze"][column]))

@@ -10,6 +10,12 @@ from studies import navigation, tables
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 
+def table_in(text, header):
+    """The Markdown table of `text` whose header row starts with `header`."""
+    lines = text[text.index(header):].splitlines()
+    return "\n".join(lines[:next(i for i, line in enumerate(lines) if not line.startswith("|"))])
+
+
 def fake_run(maze, algo, seed, sc, mi):
     return dict(maze=maze, algo=algo, seed=seed, total_timesteps=1000, state_coverage_repeats=[sc] * 3,
                 mutual_information_repeats=[mi] * 3)
@@ -89,10 +95,6 @@ def test_the_readme_s_and_docs_navigation_tables_are_the_shipped_results_file_s(
     def cells(table):  # the header and every row's cells but the label
         return [line.split(" | ")[1:] for line in table.strip().splitlines() if not line.startswith("|---")]
 
-    def table_in(text, header):  # the Markdown table whose header row starts so
-        lines = text[text.index(header):].splitlines()
-        return "\n".join(lines[:next(i for i, line in enumerate(lines) if not line.startswith("|"))])
-
     sc, mi = (tables.navigation_table(report, metric) for metric in ("state_coverage", "mutual_information"))
     improvement = tables.improvement_table(report)
     with open(os.path.join(ROOT, "README.md")) as f:
@@ -169,10 +171,7 @@ def test_the_docs_halfcheetah_table_is_the_shipped_results_file_s():
         printed = tables.halfcheetah_table(json.load(f))
     with open(os.path.join(ROOT, "docs", "results.md")) as f:
         docs = f.read()
-    header = printed.splitlines()[0]
-    lines = docs[docs.index(header):].splitlines()
-    shown = lines[:next(i for i, line in enumerate(lines) if not line.startswith("|"))]
-    assert shown == printed.splitlines()
+    assert table_in(docs, printed.splitlines()[0]) == printed
 
 
 def test_the_docs_sensitivity_tables_are_the_shipped_results_file_s():
@@ -184,9 +183,7 @@ def test_the_docs_sensitivity_tables_are_the_shipped_results_file_s():
         docs = f.read()
     for part in parts:
         if part.startswith("|"):  # a grid: the docs' table under the same header, row for row
-            printed = part.splitlines()
-            lines = docs[docs.index(printed[0]):].splitlines()
-            assert lines[:next(i for i, line in enumerate(lines) if not line.startswith("|"))] == printed
+            assert table_in(docs, part.splitlines()[0]) == part
         else:  # a maze's claim line, as printed (the docs may wrap it)
             assert part in " ".join(docs.split())
     assert sum(part.startswith("|") for part in parts) == 4  # 2 mazes x 2 grids
