@@ -4,6 +4,8 @@ a fresh clone prints is what the docs show.
     python studies/tables.py navigation                       # Figure 4: SC and MI with 95% intervals over seeds
     python studies/tables.py navigation --improvement         # ReST's probability of improvement, per maze
     python studies/tables.py navigation --file results/navigation_10M.json
+    python studies/tables.py navigation --file results/navigation_10M.json --against results/navigation.json
+                                                              # both budgets side by side, on the same seeds
     python studies/tables.py locomotion                       # Figure 6: x coverage and mean max |x| per robot,
                                                               # a table per budget and rest.py flags in the file
     python studies/tables.py halfcheetah                      # the HalfCheetah tests: every arm beside its controls
@@ -26,6 +28,7 @@ sys.path.insert(0, str(ROOT))
 import rest  # noqa: E402
 from studies.halfcheetah import TESTS  # noqa: E402
 from studies.navigation import LABELS  # noqa: E402
+from studies.stats import interval  # noqa: E402
 
 MAZE_ORDER = ("DoorMaze", "CenterMaze", "4RoomMaze", "9RoomMaze")
 METRICS = {"state_coverage": ("SC", 2), "mutual_information": ("MI (nats)", 2)}
@@ -39,6 +42,9 @@ class Args:
     """another results file of the same study (e.g. results/navigation_10M.json)"""
     improvement: bool = False
     """navigation: ReST's probability of improvement over each algorithm (share of seed pairs it wins) instead"""
+    against: Optional[str] = None
+    """navigation: a results file of another budget (e.g. results/navigation.json), shown beside --file's on --file's
+    seeds"""
 
 
 def cell(stats, digits, best):
@@ -84,6 +90,41 @@ def improvement_table(report):
                                       for metric in METRICS) if a in table[m] and "rest" in table[m] else ""
                            for m in mazes] for a in algos]
     return markdown(["P(ReST > it), SC / MI"] + mazes, rows)
+
+
+def millions(steps):
+    return f"{steps / 1e6:g}M"
+
+
+def budget_table(report, other, metric):
+    """One metric at two budgets: per maze of `report`, a column of `other`'s runs and one of `report`'s, each cell
+    mean [95% interval] over the seeds of `report`'s cell alone (so both columns are of the same seeds)."""
+    table = report["aggregates"]
+    mazes = [m for m in MAZE_ORDER if m in table] + sorted(set(table) - set(MAZE_ORDER))
+    algos = [a for a in LABELS if any(a in table[m] for m in mazes)]
+    name, digits = METRICS[metric]
+    budgets = sorted([(other["total_timesteps"], other["aggregates"]), (report["total_timesteps"], table)],
+                     key=lambda budget: budget[0])
+    columns = [(m, steps, aggregates) for m in mazes for steps, aggregates in budgets]
+
+    def stats(m, a, aggregates):  # the cell's values of table's seeds only, or None where a seed is missing
+        seeds = table[m][a][metric]["per_seed"]
+        per_seed = aggregates.get(m, {}).get(a, {}).get(metric, {}).get("per_seed", {})
+        return interval([per_seed[s] for s in seeds]) if set(seeds) <= set(per_seed) else None
+
+    cells = {(m, steps, a): stats(m, a, aggregates) for m, steps, aggregates in columns for a in algos
+             if a in table[m]}
+    best = {(m, steps): max((c["mean"] for (m2, s2, _), c in cells.items() if (m2, s2) == (m, steps) and c),
+                            default=None) for m, steps, _ in columns}
+    most = max(len(c["per_seed"]) for c in cells.values() if c)
+
+    def text(m, steps, a):
+        c = cells.get((m, steps, a))
+        return "" if c is None else cell(c, digits, c["mean"] == best[m, steps]) + fewer_seeds(len(c["per_seed"]),
+                                                                                              most)
+
+    rows = [[LABELS[a]] + [text(m, steps, a) for m, steps, _ in columns] for a in algos]
+    return markdown([name] + [f"{m}, {millions(steps)}" for m, steps, _ in columns], rows)
 
 
 def locomotion_table(summary):
@@ -172,14 +213,18 @@ def sensitivity_tables(report):
     return "\n\n".join(parts)
 
 
-def main(args):
-    path = args.file or f"results/{args.study}.json"
+def read(path, flag):
+    """A results file's report, or one line naming the bad file and exit status 2."""
     try:
         with open(path) as f:
-            report = json.load(f)
+            return json.load(f)
     except (OSError, ValueError) as error:
-        print(f"tables.py: error: --file {path!r}: {error}", file=sys.stderr)
+        print(f"tables.py: error: {flag} {path!r}: {error}", file=sys.stderr)
         sys.exit(2)
+
+
+def main(args):
+    report = read(args.file or f"results/{args.study}.json", "--file")
     if args.study == "locomotion":
         print(locomotion_tables(report))
     elif args.study == "halfcheetah":
@@ -191,6 +236,13 @@ def main(args):
         print(sensitivity_tables(report))
     elif args.improvement:
         print(improvement_table(report))
+    elif args.against:
+        other = read(args.against, "--against")
+        seeds = sorted({run["seed"] for run in report["runs"] if run["total_timesteps"] == report["total_timesteps"]})
+        print(f"{millions(other['total_timesteps'])} ({args.against}) and {millions(report['total_timesteps'])} "
+              f"env steps, seeds {seeds}\n")
+        print(budget_table(report, other, "state_coverage") + "\n\n" + budget_table(report, other,
+                                                                                   "mutual_information"))
     else:
         seeds = sorted({run["seed"] for run in report["runs"] if run["total_timesteps"] == report["total_timesteps"]})
         print(f"{report['total_timesteps']:,} env steps, seeds {seeds}\n")

@@ -62,6 +62,37 @@ def test_the_command_prints_the_file_s_tables_and_refuses_a_missing_file_in_one_
     assert "none.json" in missing.stderr
 
 
+def test_budget_table_puts_both_budgets_side_by_side_on_the_longer_study_s_seeds_only(tmp_path):
+    """The 2M file has seeds 1 and 2 on 9RoomMaze; the 10M one seed 1 (ReST) and seeds 1-2 (DIAYN): each 2M cell is
+    of the 10M cell's seeds alone, and a 2M cell missing one of them is left empty."""
+    short = navigation_report()
+    long_runs = [dict(fake_run("9RoomMaze", "rest", 1, 0.9, 2.2), total_timesteps=5000),
+                 dict(fake_run("9RoomMaze", "diayn", 1, 0.4, 2.2), total_timesteps=5000),
+                 dict(fake_run("9RoomMaze", "diayn", 2, 0.6, 2.2), total_timesteps=5000),
+                 dict(fake_run("DoorMaze", "rest", 1, 0.5, 1.0), total_timesteps=5000)]
+    long = dict(total_timesteps=5000, aggregates=navigation.aggregate(long_runs), runs=long_runs)
+    lines = tables.budget_table(long, short, "state_coverage").splitlines()
+    assert lines[0] == "| SC | DoorMaze, 0.001M | DoorMaze, 0.005M | 9RoomMaze, 0.001M | 9RoomMaze, 0.005M |"
+    rest_row, diayn_row = (line.split(" | ") for line in lines[2:])
+    assert rest_row[1] == ""  # no ReST run of DoorMaze at the short budget
+    assert rest_row[2] == "**0.50** [0.50, 0.50] (1 seed)"
+    assert rest_row[3] == "**0.60** [0.60, 0.60] (1 seed)"  # seed 1's 0.6, not the mean with seed 2's 0.8
+    assert rest_row[4] == "**0.90** [0.90, 0.90] (1 seed) |"
+    assert diayn_row[3].startswith("0.50 [") and "seed" not in diayn_row[3]  # seeds 1-2: 0.3 and 0.7
+    assert diayn_row[4].startswith("0.50 [")
+    assert diayn_row[1] == diayn_row[2] == ""  # DIAYN has no DoorMaze run in the longer study: not shown
+    path, other = tmp_path / "long.json", tmp_path / "short.json"
+    path.write_text(json.dumps(long))
+    other.write_text(json.dumps(short))
+    command = [sys.executable, os.path.join(ROOT, "studies", "tables.py"), "navigation", "--file", str(path),
+               "--against", str(other)]
+    out = subprocess.run(command, capture_output=True, text=True, check=True).stdout
+    assert "0.001M" in out.splitlines()[0] and "0.005M env steps, seeds [1, 2]" in out
+    assert "| MI (nats) | DoorMaze, 0.001M |" in out
+    missing = subprocess.run(command[:-1] + [str(tmp_path / "none.json")], capture_output=True, text=True)
+    assert missing.returncode == 2 and missing.stderr.count("\n") == 1 and "--against" in missing.stderr
+
+
 def test_locomotion_table_reads_the_shipped_results_file():
     """The shipped file's first summary is the paper's study, at rest.py's MuJoCo defaults; every setting in the
     file gets its own table (Ant-v5's study at 500,000 steps has x-y coverage)."""
