@@ -218,3 +218,19 @@ def test_the_docs_sensitivity_tables_are_the_shipped_results_file_s():
         else:  # a maze's claim line, as printed (the docs may wrap it)
             assert part in " ".join(docs.split())
     assert sum(part.startswith("|") for part in parts) == 4  # 2 mazes x 2 grids
+
+
+def test_the_docs_10m_tables_are_the_shipped_results_files():
+    """docs/results.md's 5x budget tables are what `python studies/tables.py navigation --file
+    results/navigation_10M.json --against results/navigation.json` (and `--improvement`) prints, row for row."""
+    with open(os.path.join(ROOT, "results", "navigation_10M.json")) as f:
+        long = json.load(f)
+    with open(os.path.join(ROOT, "results", "navigation.json")) as f:
+        short = json.load(f)
+    printed = [tables.budget_table(long, short, metric) for metric in ("state_coverage", "mutual_information")]
+    printed.append(tables.improvement_table(long))
+    with open(os.path.join(ROOT, "docs", "results.md")) as f:
+        docs = f.read()
+    for table in printed:
+        assert table_in(docs, table.splitlines()[0]) == table
+    assert printed[0].splitlines()[0] == "| SC | DoorMaze, 2M | DoorMaze, 10M | 9RoomMaze, 2M | 9RoomMaze, 10M |"
