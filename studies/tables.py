@@ -63,28 +63,37 @@ def markdown(header, rows):
     return "\n".join(lines + ["| " + " | ".join(row) + " |" for row in rows])
 
 
+def maze_order(table):
+    """The mazes of an aggregates table in the paper's order, any other after them by name."""
+    return [m for m in MAZE_ORDER if m in table] + sorted(set(table) - set(MAZE_ORDER))
+
+
+def metric_table(table, columns, metric):
+    """Rows algorithms, one column per key of `columns` (each a dict algorithm -> its aggregate cell), each cell
+    mean [95% interval] over seeds, the best mean of a column in bold."""
+    algos = [a for a in LABELS if any(a in table[c] for c in columns)]
+    name, digits = METRICS[metric]
+    best = {c: max((table[c][a][metric]["mean"] for a in table[c]), default=None) for c in columns}
+    most = max(len(table[c][a][metric]["per_seed"]) for c in columns for a in table[c])
+
+    def text(c, a):  # a cell of fewer seeds than the table's most (a study under way) says how many it has
+        stats = table[c][a][metric]
+        return cell(stats, digits, stats["mean"] == best[c]) + fewer_seeds(len(stats["per_seed"]), most)
+
+    rows = [[LABELS[a]] + [text(c, a) if a in table[c] else "" for c in columns] for a in algos]
+    return markdown([name] + list(columns), rows)
+
+
 def navigation_table(report, metric):
     """One metric of Figure 4: rows algorithms, columns mazes, each cell mean [95% interval] over seeds."""
     table = report["aggregates"]
-    mazes = [m for m in MAZE_ORDER if m in table] + sorted(set(table) - set(MAZE_ORDER))
-    algos = [a for a in LABELS if any(a in table[m] for m in mazes)]
-    name, digits = METRICS[metric]
-    best = {m: max(table[m][a][metric]["mean"] for a in table[m]) for m in mazes}
-    most = max(len(table[m][a][metric]["per_seed"]) for m in mazes for a in table[m])
-
-    def text(m, a):  # a cell of fewer seeds than the table's most (a study under way) says how many it has
-        stats = table[m][a][metric]
-        seeds = len(stats["per_seed"])
-        return cell(stats, digits, stats["mean"] == best[m]) + fewer_seeds(seeds, most)
-
-    rows = [[LABELS[a]] + [text(m, a) if a in table[m] else "" for m in mazes] for a in algos]
-    return markdown([name] + mazes, rows)
+    return metric_table(table, maze_order(table), metric)
 
 
 def improvement_table(report):
     """P(ReST > it) in SC and in MI, per maze and algorithm: 1 = ReST higher in every seed pair, 0.5 = a coin toss."""
     table = report["aggregates"]
-    mazes = [m for m in MAZE_ORDER if m in table] + sorted(set(table) - set(MAZE_ORDER))
+    mazes = maze_order(table)
     algos = [a for a in LABELS if a != "rest" and any(a in table[m] and "rest" in table[m] for m in mazes)]
     rows = [[LABELS[a]] + [" / ".join(f"{table[m][a][metric]['rest_improvement_probability']:.2f}"
                                       for metric in METRICS) if a in table[m] and "rest" in table[m] else ""
@@ -98,33 +107,23 @@ def millions(steps):
 
 def budget_table(report, other, metric):
     """One metric at two budgets: per maze of `report`, a column of `other`'s runs and one of `report`'s, each cell
-    mean [95% interval] over the seeds of `report`'s cell alone (so both columns are of the same seeds)."""
+    mean [95% interval] over the seeds of `report`'s cell alone (so both columns are of the same seeds); a cell
+    missing one of those seeds is left empty."""
     table = report["aggregates"]
-    mazes = [m for m in MAZE_ORDER if m in table] + sorted(set(table) - set(MAZE_ORDER))
-    algos = [a for a in LABELS if any(a in table[m] for m in mazes)]
-    name, digits = METRICS[metric]
     budgets = sorted([(other["total_timesteps"], other["aggregates"]), (report["total_timesteps"], table)],
                      key=lambda budget: budget[0])
-    columns = [(m, steps, aggregates) for m in mazes for steps, aggregates in budgets]
 
-    def stats(m, a, aggregates):  # the cell's values of table's seeds only, or None where a seed is missing
+    def same_seeds(m, a, aggregates):  # `aggregates`' cell of maze m, algorithm a, on `table`'s seeds of it
         seeds = table[m][a][metric]["per_seed"]
         per_seed = aggregates.get(m, {}).get(a, {}).get(metric, {}).get("per_seed", {})
-        return interval([per_seed[s] for s in seeds]) if set(seeds) <= set(per_seed) else None
+        return {metric: interval([per_seed[s] for s in seeds])} if set(seeds) <= set(per_seed) else None
 
-    cells = {(m, steps, a): stats(m, a, aggregates) for m, steps, aggregates in columns for a in algos
-             if a in table[m]}
-    best = {(m, steps): max((c["mean"] for (m2, s2, _), c in cells.items() if (m2, s2) == (m, steps) and c),
-                            default=None) for m, steps, _ in columns}
-    most = max(len(c["per_seed"]) for c in cells.values() if c)
-
-    def text(m, steps, a):
-        c = cells.get((m, steps, a))
-        return "" if c is None else cell(c, digits, c["mean"] == best[m, steps]) + fewer_seeds(len(c["per_seed"]),
-                                                                                              most)
-
-    rows = [[LABELS[a]] + [text(m, steps, a) for m, steps, _ in columns] for a in algos]
-    return markdown([name] + [f"{m}, {millions(steps)}" for m, steps, _ in columns], rows)
+    columns = {}
+    for m in maze_order(table):
+        for steps, aggregates in budgets:
+            found = {a: same_seeds(m, a, aggregates) for a in table[m]}
+            columns[f"{m}, {millions(steps)}"] = {a: c for a, c in found.items() if c is not None}
+    return metric_table(columns, columns, metric)
 
 
 def locomotion_table(summary):
@@ -236,17 +235,17 @@ def main(args):
         print(sensitivity_tables(report))
     elif args.improvement:
         print(improvement_table(report))
-    elif args.against:
-        other = read(args.against, "--against")
-        seeds = sorted({run["seed"] for run in report["runs"] if run["total_timesteps"] == report["total_timesteps"]})
-        print(f"{millions(other['total_timesteps'])} ({args.against}) and {millions(report['total_timesteps'])} "
-              f"env steps, seeds {seeds}\n")
-        print(budget_table(report, other, "state_coverage") + "\n\n" + budget_table(report, other,
-                                                                                   "mutual_information"))
     else:
         seeds = sorted({run["seed"] for run in report["runs"] if run["total_timesteps"] == report["total_timesteps"]})
-        print(f"{report['total_timesteps']:,} env steps, seeds {seeds}\n")
-        print(navigation_table(report, "state_coverage") + "\n\n" + navigation_table(report, "mutual_information"))
+        if args.against:
+            other = read(args.against, "--against")
+            print(f"{millions(other['total_timesteps'])} ({args.against}) and {millions(report['total_timesteps'])} "
+                  f"env steps, seeds {seeds}\n")
+            sc, mi = (budget_table(report, other, metric) for metric in METRICS)
+        else:
+            print(f"{report['total_timesteps']:,} env steps, seeds {seeds}\n")
+            sc, mi = (navigation_table(report, metric) for metric in METRICS)
+        print(sc + "\n\n" + mi)
 
 
 if __name__ == "__main__":
