@@ -43,7 +43,7 @@ from torch.distributions import Categorical, Normal
 import gridworld  # noqa: F401  (registers GridWorld2x2-v0 and GridWorld-v0)
 import mazes  # registers DoorMaze-v0, CenterMaze-v0, 4RoomMaze-v0, 9RoomMaze-v0
 from runs import (check_finite, check_values, fail, load_checkpoint, open_run_folder, run_folder, saved_run,
-                  typed_flags, write_atomically)
+                  typed_flags, write_atomically, write_checkpoint)
 
 
 # ----------------------------------------------------------------------------- arguments
@@ -83,16 +83,10 @@ class Args:
     env_id: str = "DoorMaze-v0"
     """a maze (DoorMaze-v0, CenterMaze-v0, 4RoomMaze-v0, 9RoomMaze-v0, or your own maze's .json file), MuJoCo
     (Hopper-v4, HalfCheetah-v4, Walker2d-v4, or their v5) or the grid world (GridWorld2x2-v0)"""
-    algo: Literal["rest", "diayn", "dads", "ppo"] = "rest"
-    """rest: Algorithm 1; diayn / dads: the paper's parallel baselines; ppo: one policy on the environment's own
-    reward (a check of the PPO inside; --num-skills is then 1)"""
-    skill_nets: Annotated[Optional[Literal["independent", "shared"]],
-                          unset("independent for rest and ppo, shared otherwise", "{independent,shared}")] = None
-    """independent: one network per skill (ReST, DIAYN-i, DADS-i); shared: one network with a one-hot z input"""
-    schedule: Annotated[Optional[Literal["recurrent", "parallel"]],
-                        unset("recurrent for rest, parallel otherwise", "{recurrent,parallel}")] = None
-    """recurrent: one skill at a time (ReST); parallel: all skills every iteration (the baselines; with --algo rest
-    the ablation with ReST's reward and the baselines' schedule)"""
+    algo: str = "rest"
+    """a row of ALGORITHMS: rest (Algorithm 1), rest-parallel (its reward, the baselines' schedule), the parallel
+    baselines diayn / dads (one skill-conditioned network) and diayn-i / dads-i (one network per skill), ppo (one
+    policy on the environment's own reward: a check of the PPO inside), or one you add"""
     seed: int = 1  # seed of torch, numpy, random and the environments (0 to 2**32 - 1)
     run_name: Annotated[Optional[str], unset("{env_id}__{algo}__{seed}", "STR")] = None  # its folder under --runs-dir
     runs_dir: str = "runs"  # folder that holds the run folders
@@ -175,21 +169,18 @@ def resolve_args(args):
     for key, value in PRESETS[env_family(args.env_id)].items():
         if getattr(args, key) is None:
             setattr(args, key, value)
-    args.skill_nets = args.skill_nets or ("independent" if args.algo in ("rest", "ppo") else "shared")
-    args.schedule = args.schedule or ("recurrent" if args.algo in ("rest", "ppo") else "parallel")
+    if args.algo not in ALGORITHMS:
+        fail(f"--algo {args.algo!r} is none of ALGORITHMS: {', '.join(ALGORITHMS)}")
+    row = ALGORITHMS[args.algo]
     label = maze_of(args).name if args.env_id.endswith(".json") else args.env_id  # a maze file is checked now
     args.run_name = f"{label}__{args.algo}__{args.seed}" if args.run_name is None else args.run_name
-    if args.algo == "ppo":
-        args.num_skills, args.schedule = 1, "recurrent"
-    if args.algo in ("diayn", "dads") and args.schedule != "parallel":
-        fail(f"--algo {args.algo} trains its skills in parallel; --schedule {args.schedule} is only for rest")
-    if args.algo in ("rest", "ppo") and args.skill_nets == "shared":
-        fail(f"--algo {args.algo} gives every skill its own network; --skill-nets shared is for diayn and dads")
-    if args.init_from and args.algo != "ppo":
-        fail(f"--init-from starts --algo ppo from a saved skill; --algo {args.algo} starts from random networks")
+    args.num_skills = row.num_skills or args.num_skills
+    if args.init_from and row.num_skills != 1:
+        fail(f"--init-from starts a one-skill algorithm (--algo ppo) from a saved skill; --algo {args.algo} "
+             "starts from random networks")
     if args.capture_video and env_family(args.env_id) != "mujoco":
         fail(f"--capture-video renders MuJoCo envs; {args.env_id} draws its skills in skills.png instead")
-    check_values(args)  # every number in its range (runs.RANGES)
+    check_values(args, fixed=("num_skills",) if row.num_skills else ())  # every number in its range (runs.RANGES)
     return args
 
 
@@ -439,45 +430,132 @@ def dads_reward(log_q, z):
     return log_q.gather(1, z[:, None]).squeeze(1) - (torch.logsumexp(log_q, 1) - math.log(log_q.shape[1]))
 
 
-@torch.no_grad()
-def intrinsic_reward(args, models, obs, next_obs, z):
-    """The per-step reward of the algorithm, for flat batches of model views of s, s' and skills z."""
-    if args.algo == "rest":
-        errors = torch.stack([rnd.rnd_error(next_obs) for rnd in models], 1)  # [B, N]: every skill's RND on s'
-        return per_network(args, z, lambda skill, mask: (  # the samples of each skill that acted: Eq. 7
-            rest_reward(pick(errors, mask).T, skill, args.alpha, args.hard_min),))[0]
-    log_q = models[0].log_q(obs, next_obs)
-    return diayn_reward(log_q, z) if args.algo == "diayn" else dads_reward(log_q, z)
-
-
-def fit_model(model, optimizer, obs, next_obs, z, steps):
-    """Fit a learned reward model (the RND predictor by Eq. 5, DIAYN's discriminator or DADS's skill dynamics) on
-    the latest on-policy samples, by `steps` full-batch Adam steps."""
-    model.update_statistics(obs, next_obs)
+def fit_network(network, optimizer, obs, next_obs, z, steps):
+    """Fit a learned reward model's network (the RND predictor by Eq. 5, DIAYN's discriminator or DADS's skill
+    dynamics) on the latest on-policy samples, by `steps` full-batch Adam steps."""
+    network.update_statistics(obs, next_obs)
     for _ in range(steps):
-        loss = model.loss(obs, next_obs, z)
+        loss = network.loss(obs, next_obs, z)
         optimizer.zero_grad()
         loss.backward()
         optimizer.step()
     return loss.item()
 
 
-def fit_reward_models(args, training, obs, next_obs, z, dones):
-    """ReST: each skill's predictor on the states it visited, every s_{t+1} and the s_t no step led to (the
-    rollout's and each new episode's first: the start counts as visited, as in the grid world of Section 3.2).
-    Baselines: the one shared model on the whole rollout. dones: [T, E]."""
-    models, optimizers = training.models, training.model_optimizers
-    if args.algo == "rest":
+class RewardModel:
+    """What an algorithm learns besides its skills, and the per-step reward it gives them: its networks (each with
+    its own Adam optimiser; checkpoints keep both), `reward` on a batch of transitions and `fit` on the latest
+    rollout. A new algorithm is one subclass and one row of ALGORITHMS (docs/adding_an_algorithm.md)."""
+
+    def __init__(self, args, networks):
+        self.args, self.networks = args, networks
+        self.optimizers = [torch.optim.Adam([p for p in network.parameters() if p.requires_grad],
+                                            lr=args.model_learning_rate, fused=True) for network in networks]
+
+    def reward(self, obs, next_obs, z, env_reward):
+        """[B] the reward of each transition (s, s', z) of a flat batch of model views; env_reward: the env's own."""
+        raise NotImplementedError
+
+    def fit(self, obs, next_obs, z, dones):
+        """Fit every network on the whole rollout (flat batches; dones [T, E]); the mean loss, None if no network."""
+        losses = [fit_network(network, optimizer, obs, next_obs, z, self.args.model_steps)
+                  for network, optimizer in zip(self.networks, self.optimizers)]
+        return float(np.mean(losses)) if losses else None
+
+    def learning(self, skill):
+        """The networks that learn while `skill` trains alone (the recurrent schedule)."""
+        return self.networks
+
+
+class EnvironmentReward(RewardModel):
+    """No intrinsic reward: PPO on the environment's own reward."""
+
+    def __init__(self, args, obs_dim, device):
+        super().__init__(args, [])
+
+    def reward(self, obs, next_obs, z, env_reward):
+        return env_reward
+
+
+class SkillRNDs(RewardModel):
+    """ReST: one RND pair per skill, all copies of ONE random pair (Algorithm 1's initialisation); skill i's reward
+    is Eq. 7 over the OTHER skills' RND errors, and each predictor fits only the states its own skill visited."""
+
+    def __init__(self, args, obs_dim, device):
+        rnd = RNDPair(obs_dim, args.model_hidden, args.rnd_output_dim, args.rnd_frequency, args.rnd_error)
+        super().__init__(args, [copy.deepcopy(rnd).to(device) for _ in range(args.num_skills)])
+
+    def reward(self, obs, next_obs, z, env_reward):
+        errors = torch.stack([rnd.rnd_error(next_obs) for rnd in self.networks], 1)  # [B, N]: every skill's RND on s'
+        return per_network(self.args, z, lambda skill, mask: (  # the samples of each skill that acted: Eq. 7
+            rest_reward(pick(errors, mask).T, skill, self.args.alpha, self.args.hard_min),))[0]
+
+    def fit(self, obs, next_obs, z, dones):
+        """Each skill's predictor on the states it visited, every s_{t+1} and the s_t no step led to (the rollout's
+        and each new episode's first: the start counts as visited, as in the grid world of Section 3.2)."""
         first = torch.cat([torch.ones_like(dones[:1]), dones[:-1]]).flatten()
-        return float(np.mean([fit_model(models[s], optimizers[s], obs[first & (z == s)], next_obs[z == s],
-                                        z[z == s], args.model_steps) for s in z.unique().tolist()]))
-    return fit_model(models[0], optimizers[0], obs, next_obs, z, args.model_steps)
+        return float(np.mean([fit_network(self.networks[s], self.optimizers[s], obs[first & (z == s)],
+                                          next_obs[z == s], z[z == s], self.args.model_steps)
+                              for s in z.unique().tolist()]))
+
+    def learning(self, skill):
+        return self.networks[skill:skill + 1]
+
+
+class DIAYNReward(RewardModel):
+    """DIAYN: one discriminator q_phi(z|s') for all skills, fitted on the whole rollout; the reward is Eq. 3."""
+    network = Discriminator
+
+    def __init__(self, args, obs_dim, device):
+        super().__init__(args, [self.network(obs_dim, args.num_skills, args.model_hidden).to(device)])
+
+    def reward(self, obs, next_obs, z, env_reward):
+        return diayn_reward(self.networks[0].log_q(obs, next_obs), z)
+
+
+class DADSReward(DIAYNReward):
+    """DADS: one skill-dynamics model q_phi(s'-s | s, z) for all skills; the reward is Eq. 4."""
+    network = SkillDynamics
+
+    def reward(self, obs, next_obs, z, env_reward):
+        return dads_reward(self.networks[0].log_q(obs, next_obs), z)
+
+
+# ----------------------------------------------------------------------------- the algorithms
+@dataclass(frozen=True)
+class Algorithm:
+    """A row of ALGORITHMS: everything the training, evaluation and checkpoints ask of an algorithm."""
+    reward_model: type  # a RewardModel subclass: its networks, its reward, its fit
+    shared: bool  # one skill-conditioned network (one-hot z input) for all skills, or one network per skill
+    schedule: Literal["recurrent", "parallel"]  # one skill at a time (Algorithm 1), or every skill every iteration
+    initial_phase: bool  # Algorithm 1's first loop: every skill collects a rollout and fits its model before PPO
+    label: str  # its name in figures and tables
+    num_skills: Optional[int] = None  # an N of its own (PPO: 1); None: --num-skills
+
+
+ALGORITHMS = {
+    "rest": Algorithm(SkillRNDs, shared=False, schedule="recurrent", initial_phase=True, label="ReST"),
+    # the ablation: ReST's reward with the baselines' schedule
+    "rest-parallel": Algorithm(SkillRNDs, shared=False, schedule="parallel", initial_phase=True, label="ReST-parallel"),
+    "diayn": Algorithm(DIAYNReward, shared=True, schedule="parallel", initial_phase=False, label="DIAYN"),
+    "diayn-i": Algorithm(DIAYNReward, shared=False, schedule="parallel", initial_phase=False, label="DIAYN-i"),
+    "dads": Algorithm(DADSReward, shared=True, schedule="parallel", initial_phase=False, label="DADS"),
+    "dads-i": Algorithm(DADSReward, shared=False, schedule="parallel", initial_phase=False, label="DADS-i"),
+    "ppo": Algorithm(EnvironmentReward, shared=False, schedule="recurrent", initial_phase=False, label="PPO",
+                     num_skills=1),
+}
+Args.__annotations__["algo"] = Annotated[str, tyro.conf.arg(metavar="{" + ",".join(ALGORITHMS) + ",...}")]
+
+
+def algorithm(args):
+    """The row of the run's algorithm."""
+    return ALGORITHMS[args.algo]
 
 
 # ----------------------------------------------------------------------------- PPO with GAE
 def groups(args, z):
     """(network index, mask of samples) pairs: one network per skill, or one for all (mask None)."""
-    if args.skill_nets == "shared":
+    if algorithm(args).shared:
         return [(0, None)]
     first = z.reshape(-1)[0]
     if bool((z == first).all()):  # the recurrent schedule: one skill acts, no masks needed
@@ -492,7 +570,7 @@ def pick(x, mask):
 
 def policy_input(args, obs, z):
     """A shared network also sees the one-hot skill; an independent one sees the state only."""
-    return torch.cat([obs, F.one_hot(z, args.num_skills).float()], -1) if args.skill_nets == "shared" else obs
+    return torch.cat([obs, F.one_hot(z, args.num_skills).float()], -1) if algorithm(args).shared else obs
 
 
 def per_network(args, z, compute):
@@ -653,8 +731,8 @@ def train_iteration(args, training, envs, views, episodes, writer):
     z, dones = rollout.z.flatten(), rollout.terminated | rollout.truncated
     obs_policy, next_policy = (o[..., views.policy].flatten(0, 1) for o in (rollout.obs, rollout.next_obs))
     obs_model, next_model = (o[..., views.model].flatten(0, 1) for o in (rollout.obs, rollout.next_obs))
-    reward = (rollout.env_rewards.flatten() if args.algo == "ppo" else
-              intrinsic_reward(args, training.models, obs_model, next_model, z))
+    with torch.no_grad():
+        reward = training.reward_model.reward(obs_model, next_model, z, rollout.env_rewards.flatten())
     scaled = scale_rewards(args, training.skills, reward.view(T, E), dones, rollout.z, episodes) \
         if args.normalize_reward else reward.view(T, E)
     # a truncation (time limit) bootstraps from the value of the real final observation
@@ -682,13 +760,14 @@ def train_iteration(args, training, envs, views, episodes, writer):
     for n, mask in groups(args, z):  # only now: the PPO ratio starts at 1 under the rollout's normaliser
         training.skills[n].obs_rms.update(policy_input(args, pick(obs_policy, mask), pick(z, mask)))
     t3 = time.time()
-    if args.algo != "ppo":
-        stats["model_loss"] = fit_reward_models(args, training, obs_model, next_model, z, dones)
+    model_loss = training.reward_model.fit(obs_model, next_model, z, dones)
+    if model_loss is not None:
+        stats["model_loss"] = model_loss
     training.global_step += T * E
     record_visitation(args, training, next_model, z)
     stats.update(intrinsic_reward=reward.mean().item(), time_rollout=t1 - t0, time_reward=t2 - t1, time_ppo=t3 - t2,
                  time_model=time.time() - t3)  # seconds of each part of the iteration
-    prefix = f"skill_{int(z[0])}" if args.schedule == "recurrent" else "skills"
+    prefix = f"skill_{int(z[0])}" if algorithm(args).schedule == "recurrent" else "skills"
     for key, value in stats.items():
         writer.add_scalar(f"{prefix}/{key}", value, training.global_step)
     finished = np.array(episodes.finished, dtype=np.float64).reshape(-1, 2)  # (return, length) per episode
@@ -709,9 +788,8 @@ PROGRESS = ("round", "skill", "global_step", "initialised", "elapsed", "visitati
 class Training:
     """Everything a run learns, and where in Algorithm 1 it stands: the checkpoint saves all of it."""
     skills: list  # pi_1..pi_N as Skill networks (one shared Skill for DIAYN and DADS)
-    models: list  # the RND pair of each skill (ReST), or the one discriminator / skill-dynamics model
+    reward_model: RewardModel  # the RND pair of each skill (ReST), or the one discriminator / skill-dynamics model
     skill_optimizers: list
-    model_optimizers: list
     visitation: np.ndarray  # [N, 50, 50] training positions per skill (mazes)
     device: torch.device
     round: int = 0  # the round and the skill (parallel schedule: the block of M iterations) trained next
@@ -724,22 +802,14 @@ class Training:
 def new_training_state(args, views, action_space, device):
     """Algorithm 1's initialisation: every skill is a copy of ONE random policy and every RND pair a copy of ONE
     random (target, predictor) pair. The baselines: one shared network (or N), one discriminator / dynamics model."""
-    shared = args.skill_nets == "shared"
+    shared = algorithm(args).shared
     skill = Skill(views.policy_dim + (args.num_skills if shared else 0), action_space, args.hidden,
                   args.actor_init_std).to(device)
     skills = [skill] if shared else [copy.deepcopy(skill) for _ in range(args.num_skills)]
-    if args.algo == "rest":
-        rnd = RNDPair(views.model_dim, args.model_hidden, args.rnd_output_dim, args.rnd_frequency, args.rnd_error)
-        models = [copy.deepcopy(rnd).to(device) for _ in range(args.num_skills)]
-    else:
-        models = {"diayn": [Discriminator], "dads": [SkillDynamics], "ppo": []}[args.algo]
-        models = [model(views.model_dim, args.num_skills, args.model_hidden).to(device) for model in models]
     return Training(
-        skills=skills, models=models,
+        skills=skills, reward_model=algorithm(args).reward_model(args, views.model_dim, device),
         skill_optimizers=[torch.optim.Adam(s.parameters(), lr=args.learning_rate, eps=1e-5, fused=True)
                           for s in skills],  # fused: one kernel per step instead of one per tensor
-        model_optimizers=[torch.optim.Adam([p for p in m.parameters() if p.requires_grad],
-                                           lr=args.model_learning_rate, fused=True) for m in models],
         visitation=np.zeros((args.num_skills, VISITATION_BINS, VISITATION_BINS), np.int64), device=device)
 
 
@@ -764,7 +834,7 @@ def initial_rnd_phase(args, training, envs, views):
     for i in range(args.num_skills):
         rollout = collect_rollout(args, training, envs, views, start_block(args, training, envs, views, -1 - i, i))
         obs, next_obs = (o[..., views.model].flatten(0, 1) for o in (rollout.obs, rollout.next_obs))
-        fit_reward_models(args, training, obs, next_obs, rollout.z.flatten(), rollout.terminated | rollout.truncated)
+        training.reward_model.fit(obs, next_obs, rollout.z.flatten(), rollout.terminated | rollout.truncated)
         training.global_step += args.num_envs * args.num_steps
         record_visitation(args, training, next_obs, rollout.z.flatten())
 
@@ -776,21 +846,21 @@ def train(args, training, envs, views, run_dir, writer):
     started = time.time() - training.elapsed
     if not training.initialised:
         save_checkpoint(args, training, run_dir)  # a run killed in the initial phase restarts it exactly
-        if args.algo == "rest":
+        if algorithm(args).initial_phase:
             initial_rnd_phase(args, training, envs, views)
         training.initialised = True
         save_checkpoint(args, training, run_dir)
     batch, N, M = args.num_envs * args.num_steps, args.num_skills, args.epochs_per_skill
-    iterations = (args.total_timesteps - (N * batch if args.algo == "rest" else 0)) // batch
+    iterations = (args.total_timesteps - (N * batch if algorithm(args).initial_phase else 0)) // batch
     result = None
     for round in range(training.round, -(-iterations // (N * M))):
         for i in range(training.skill if round == training.round else 0, N):
             if training.global_step + batch > args.total_timesteps:
                 break  # the budget ends inside this round
-            skill = i if args.schedule == "recurrent" else None  # parallel: every skill, each episode its own z
+            skill = i if algorithm(args).schedule == "recurrent" else None  # parallel: every skill, each its own z
             episodes = start_block(args, training, envs, views, round * N + i, skill)
-            trained = (training.skills + training.models if skill is None  # the networks that learn in this block
-                       else [training.skills[i], *training.models[i:i + 1]])
+            trained = (training.skills + training.reward_model.networks if skill is None  # those that learn here
+                       else [training.skills[i], *training.reward_model.learning(i)])
             for _ in range(M):
                 if training.global_step + batch > args.total_timesteps:
                     break
@@ -806,9 +876,9 @@ def end_of_block(args, training, views, round, i, stats, started, run_dir, write
     """After skill i's M iterations: print progress, evaluate at the end of a round, checkpoint."""
     training.elapsed = time.time() - started
     sps = int(training.global_step / max(training.elapsed, 1e-9))
-    what = f"skill {i}" if args.schedule == "recurrent" else f"block {i}"
+    what = f"skill {i}" if algorithm(args).schedule == "recurrent" else f"block {i}"
     print(f"round {round} {what} steps {training.global_step} SPS {sps} reward {stats['intrinsic_reward']:.3f}"
-          + (f" return {stats['episodic_return']:.1f}" if args.algo == "ppo" else "")
+          + (f" return {stats['episodic_return']:.1f}" if isinstance(training.reward_model, EnvironmentReward) else "")
           + f" left {(args.total_timesteps - training.global_step) / max(sps, 1):.0f}s", flush=True)
     writer.add_scalar("charts/SPS", sps, training.global_step)
     training.round, training.skill = (round + 1, 0) if i == args.num_skills - 1 else (round, i + 1)
@@ -851,9 +921,10 @@ def evaluate(args, training, views, run_dir, writer=None, overrides=None):
     Writes eval.json (with `overrides`: --eval's settings that differ from the run's) and the figure."""
     generator = torch.Generator().manual_seed(seed_of(args, "evaluation actions"))
     family = env_family(args.env_id)
-    result = dict(algo=args.algo, skill_nets=args.skill_nets, schedule=args.schedule, round=training.round,
-                  env_steps=training.global_step)
-    name = args.algo + ("-i" if args.algo in ("diayn", "dads") and args.skill_nets == "independent" else "")
+    row = algorithm(args)
+    result = dict(algo=args.algo, skill_nets="shared" if row.shared else "independent", schedule=row.schedule,
+                  round=training.round, env_steps=training.global_step)
+    name = row.label
     if family == "gridworld":
         trajectories, _ = rollout_skills(args, training, views, 1, generator, greedy=True)
         paths = [t[0].argmax(-1).tolist() for t in trajectories]
@@ -944,13 +1015,15 @@ def record_videos(args, training, views, folder):
 
 # ----------------------------------------------------------------------------- checkpoints (run folders: runs.py)
 def save_checkpoint(args, training, run_dir):
-    """All networks, normalisers, optimisers and random states, written atomically."""
-    payload = dict(
-        args=dataclasses.asdict(args), modules=[m.state_dict() for m in training.skills + training.models],
-        optimizers=[o.state_dict() for o in training.skill_optimizers + training.model_optimizers],
-        progress={key: getattr(training, key) for key in PROGRESS},
-        rng=dict(torch=torch.get_rng_state(), numpy=np.random.get_state(), python=random.getstate()))
-    write_atomically(os.path.join(run_dir, "checkpoint.pt"), lambda f: torch.save(payload, f))
+    """All networks, normalisers, optimisers and random states, as tensors and plain data only (runs.py)."""
+    numpy_state = np.random.get_state()
+    write_checkpoint(run_dir, dict(
+        args=dataclasses.asdict(args), modules=[m.state_dict() for m in training.skills + training.reward_model.networks],
+        optimizers=[o.state_dict() for o in training.skill_optimizers + training.reward_model.optimizers],
+        progress={key: torch.from_numpy(training.visitation) if key == "visitation" else getattr(training, key)
+                  for key in PROGRESS},
+        rng=dict(torch=torch.get_rng_state(), python=random.getstate(),  # numpy's: its MT19937 keys as a tensor
+                 numpy=[numpy_state[0], torch.from_numpy(numpy_state[1].astype(np.int64)), *numpy_state[2:]])))
 
 
 def setup(args, num_envs, device, payload=None, run_dir=None, resume=False):
@@ -961,21 +1034,26 @@ def setup(args, num_envs, device, payload=None, run_dir=None, resume=False):
     training = new_training_state(args, views, envs.single_action_space, device)
     if payload is None:
         return envs, views, training
-    modules, optimizers = training.skills + training.models, training.skill_optimizers + training.model_optimizers
+    modules = training.skills + training.reward_model.networks
+    optimizers = training.skill_optimizers + training.reward_model.optimizers
     try:
         if len(payload["modules"]) != len(modules) or len(payload["optimizers"]) not in (0, len(optimizers)):
             raise ValueError("its number of networks does not match its arguments")
         for part, saved in zip(modules + optimizers, payload["modules"] + payload["optimizers"]):
             part.load_state_dict(saved)
         if resume:  # only a resumed run takes over the saved random states; load_run leaves the caller's alone
+            name, keys, *rest = payload["rng"]["numpy"]
             torch.set_rng_state(payload["rng"]["torch"])
-            np.random.set_state(payload["rng"]["numpy"])
+            np.random.set_state((name, keys.numpy().astype(np.uint32), *rest))
             random.setstate(payload["rng"]["python"])
-    except (ValueError, RuntimeError, KeyError, TypeError) as error:
+        visitation = payload["progress"]["visitation"].numpy().copy()
+        if visitation.shape != training.visitation.shape:
+            raise ValueError(f"its visitation counts are {tuple(visitation.shape)}")
+    except (ValueError, RuntimeError, KeyError, TypeError, AttributeError) as error:
         fail(f"the checkpoint in {run_dir!r} does not fit the networks of its own arguments "
              f"({str(error).splitlines()[0]})")
     for key in PROGRESS:
-        setattr(training, key, payload["progress"][key])
+        setattr(training, key, visitation if key == "visitation" else payload["progress"][key])
     return envs, views, training
 
 
@@ -997,9 +1075,10 @@ def init_from_skill(args, training):
         fail(f"--init-from {args.init_from} is a {saved.env_id} run of {saved.num_skills} skills, --hidden "
              f"{saved.hidden}: --env-id {args.env_id} --init-skill {args.init_skill} --hidden {args.hidden} "
              "does not fit it")
-    state = {k: v.clone() for k, v in source.skills[0 if saved.skill_nets == "shared" else args.init_skill]
+    shared = algorithm(saved).shared
+    state = {k: v.clone() for k, v in source.skills[0 if shared else args.init_skill]
              .state_dict().items() if not k.startswith("return_rms")}
-    if saved.skill_nets == "shared":
+    if shared:
         n = state["obs_rms.mean"].shape[0] - saved.num_skills  # the state's dimensions, then the one-hot z
         z = F.one_hot(torch.tensor(args.init_skill), saved.num_skills).float()
         constant = source.skills[0].obs_rms.normalize(torch.cat([torch.zeros(n), z]))[n:]

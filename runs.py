@@ -40,12 +40,12 @@ MAX_ROLLOUT = 2**22  # samples in one rollout (num_envs x num_steps)
 MAX_WEIGHTS = 2**28  # weights of the N skills' networks, and of their N RND predictors
 
 
-def check_values(args):
-    """Refuse, with one line naming it, a number outside RANGES, a rollout or networks too large, a budget too small."""
+def check_values(args, fixed=()):
+    """Refuse, with one line naming it, a number outside RANGES, a rollout or networks too large, a budget too small.
+    `fixed`: the values an algorithm sets itself (PPO's one skill), not the user."""
     for key, (low, high, low_allowed) in RANGES.items():
         value = getattr(args, key)
-        if not ((low <= value if low_allowed else low < value) and value <= high or key == "num_skills"
-                and args.algo == "ppo"):
+        if not ((low <= value if low_allowed else low < value) and value <= high or key in fixed):
             fail(f"{flag(key)} must be in {'[' if low_allowed else '('}{low}, {high}], got {value}")
     batch = args.num_envs * args.num_steps
     if not args.num_minibatches <= batch <= MAX_ROLLOUT:
@@ -76,6 +76,12 @@ def write_atomically(path, write):
     with open(path + ".tmp", "wb") as f:
         write(f)
     os.replace(path + ".tmp", path)
+
+
+def write_checkpoint(run_dir, payload):
+    """run_dir/checkpoint.pt, atomically. The payload holds tensors and plain data only (numbers, strings, lists,
+    tuples, dicts), so that load_checkpoint can read it without unpickling any object: a file never runs code."""
+    write_atomically(os.path.join(run_dir, "checkpoint.pt"), lambda f: torch.save(payload, f))
 
 
 def run_folder(runs_dir, run_name):
@@ -153,7 +159,7 @@ def load_checkpoint(run_dir, make_args, progress):
         fail(f"no checkpoint at {path!r}" + (" (the run ended before its first checkpoint: start it again "
                                              "with --overwrite)" if os.path.isdir(run_dir) else ""))
     try:
-        payload = torch.load(path, map_location="cpu", weights_only=False)
+        payload = torch.load(path, map_location="cpu", weights_only=True)  # tensors and plain data, nothing else
         args = make_args(**payload["args"])
         missing = [key for key in ("modules", "optimizers", "progress", "rng") if key not in payload]
         missing += [f"{part}.{key}" for part, keys in (("progress", progress), ("rng", ("torch", "numpy", "python")))

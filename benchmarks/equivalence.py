@@ -1,64 +1,132 @@
-"""Does another rest.py train the same networks as this one? Both from the same seed, a few PPO iterations.
+"""Does another version of rest.py train exactly the same networks as this one? Each run of a family is trained
+twice from the same seed, once by this rest.py and once by the given git revision's (its own whole tree, so its
+own runs.py and mazes.py), each in a process of its own, and every tensor of every network compared.
 
-    git show c7fba1f:rest.py > old_rest.py
-    python benchmarks/equivalence.py --baseline old_rest.py                      # Hopper-v4, --algo ppo, 3 iterations
-    python benchmarks/equivalence.py --baseline old_rest.py --env-id DoorMaze-v0 --algo rest
-    python benchmarks/equivalence.py --baseline old_rest.py --env-id DoorMaze-v0 --algo diayn --skill-nets independent
+    python benchmarks/equivalence.py --baseline 9f36af7 \\
+        --flags="--env-id DoorMaze-v0 --algo diayn-i --total-timesteps 16000" \\
+        --baseline-flags="--env-id DoorMaze-v0 --algo diayn --skill-nets independent --total-timesteps 16000"
+    python benchmarks/equivalence.py --baseline 9f36af7 --record --flags="..." --flags="..."  # several families
 
-A change that only changes rounding (another way to compute the same log-probability, another vector
-env class with the same semantics) leaves every parameter equal to float32 rounding after a few
-iterations; a change of the algorithm, or of the random draws, does not. Prints, for every network
-of the run (skills, then reward models), the largest difference of any of its tensors relative to
-that tensor's largest magnitude. Over longer runs rounding differences grow (MuJoCo is chaotic): the same seed
-then follows another, equally likely trajectory.
+--flags="..." is given once per family; --baseline-flags (the same flags by default) says how the other version
+spells the same run. Prints, per family and network (skills, then reward models), the largest difference of any of
+its tensors relative to that tensor's largest magnitude, and whether the final evaluations' numbers agree. A change
+that only reorganises the code gives exactly 0 everywhere; one that changes rounding gives float32-sized numbers
+that grow over longer runs. With --record, where every family gives exactly 0, the result is appended to
+benchmarks/equivalent.json: the studies then reuse the other version's recorded runs as this version's own.
 """
 
-import argparse
+import json
 import os
+import shlex
+import subprocess
 import sys
 import tempfile
+from dataclasses import dataclass, field
 
 import torch
+import tyro
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-sys.path.insert(0, ROOT)
-from train_sps import load_baseline, module_args  # noqa: E402  (benchmarks/ is this script's own folder on sys.path)
+RECORD = os.path.join(ROOT, "benchmarks", "equivalent.json")
+
+# One run in a child process: train with the version in argv[1] (its own command line), then save the
+# checkpoint's networks, read by that version's own loader, as plain tensors to argv[2].
+CHILD = """
+import os, sys, torch
+folder, out = sys.argv[1], sys.argv[2]
+sys.path.insert(0, folder)
+sys.argv = [os.path.join(folder, "rest.py"), *sys.argv[3:]]
+import rest
+args = rest.tyro.cli(rest.Args)
+rest.main(args)
+run_dir = os.path.join(args.runs_dir, args.run_name)
+saved = rest.load_checkpoint(run_dir, rest.Args, rest.PROGRESS)[1]
+torch.save([{key: value.clone() for key, value in module.items()} for module in saved["modules"]], out)
+"""
+
+
+@dataclass
+class Options:
+    baseline: str  # a git revision whose rest.py is compared with this one
+    flags: tyro.conf.UseAppendAction[list[str]]  # one family's rest.py flags, quoted (--flags="..." once a family)
+    baseline_flags: tyro.conf.UseAppendAction[list[str]] = field(default_factory=list)
+    """the same run in the baseline's flags, once per --flags (default: the same flags)"""
+    record: bool = False  # append an exact result to benchmarks/equivalent.json
+
+
+METRICS = ("state_coverage", "mutual_information", "final_x", "x_coverage", "greedy_paths", "env_steps")
+
+
+def blob_of(revision_or_file):
+    """The git blob id of a revision's rest.py (or of a file)."""
+    if os.path.isfile(revision_or_file):
+        return subprocess.run(["git", "hash-object", revision_or_file], capture_output=True, text=True,
+                              check=True).stdout.strip()
+    return subprocess.run(["git", "-C", ROOT, "rev-parse", f"{revision_or_file}:rest.py"], capture_output=True,
+                          text=True, check=True).stdout.strip()
+
+
+def train(folder, flags, work):
+    """The networks (a list of state dicts) and eval.json of one run of the rest.py in `folder`."""
+    runs, out = os.path.join(work, "runs"), os.path.join(work, "modules.pt")
+    command = [sys.executable, "-c", CHILD, folder, out, *shlex.split(flags), "--runs-dir", runs,
+               "--run-name", "run", "--eval-every-rounds", "1000000"]
+    if subprocess.run(command, stdout=subprocess.DEVNULL, env={**os.environ, "PYTHONHASHSEED": "0"}).returncode:
+        sys.exit(f"equivalence.py: error: the run {flags!r} of {folder} failed (its error is above)")
+    with open(os.path.join(runs, "run", "eval.json")) as f:
+        evaluation = json.load(f)
+    return torch.load(out, weights_only=True), {key: evaluation[key] for key in METRICS if key in evaluation}
+
+
+def compare(this, baseline):
+    """Per network, (the largest relative difference over its tensors, that tensor's name)."""
+    rows = []
+    for a, b in zip(this, baseline):
+        relative = {key: float((value.double() - b[key].double()).abs().max()
+                               / value.double().abs().max().clamp(min=1e-12)) for key, value in a.items()}
+        key = max(relative, key=relative.get)
+        rows.append((relative[key], key))
+    return rows
+
+
+def main(options):
+    baseline_flags = options.baseline_flags or options.flags
+    if len(baseline_flags) != len(options.flags):
+        sys.exit("equivalence.py: error: give --baseline-flags once per --flags, or not at all")
+    lines, exact = [f"this rest.py (blob {blob_of(os.path.join(ROOT, 'rest.py'))[:8]}) against {options.baseline}'s "
+                    f"(blob {blob_of(options.baseline)[:8]}); per network, the largest max |this - baseline| / "
+                    "max |this| over its tensors:"], True
+    with tempfile.TemporaryDirectory() as work:
+        tree = os.path.join(work, "baseline")
+        os.makedirs(tree)
+        archive = subprocess.run(["git", "-C", ROOT, "archive", options.baseline], capture_output=True, check=True)
+        subprocess.run(["tar", "-x", "-C", tree], input=archive.stdout, check=True)
+        for family, (flags, old_flags) in enumerate(zip(options.flags, baseline_flags)):
+            (this, this_eval), (baseline, baseline_eval) = (
+                train(folder, f, os.path.join(work, f"{family}-{side}")) for side, folder, f in
+                (("this", ROOT, flags), ("baseline", tree, old_flags)))
+            rows = compare(this, baseline) if len(this) == len(baseline) else []
+            same = bool(rows) and all(difference == 0 for difference, _ in rows) and this_eval == baseline_eval
+            exact &= same
+            lines.append(f"{flags}  (baseline: {old_flags})" if old_flags != flags else flags)
+            lines += [f"  network {k:<3} {difference:10.3g}  ({key})" for k, (difference, key) in enumerate(rows)]
+            lines.append(f"  {len(this)} networks against {len(baseline)}; evaluation "
+                         f"{'identical' if this_eval == baseline_eval else 'differs'}: {json.dumps(this_eval)[:200]}")
+            lines.append(f"  largest relative difference {max((d for d, _ in rows), default=float('nan')):.3g}")
+            print("\n".join(lines[-len(rows) - 3:]), flush=True)
+    lines.append("every family exactly equal" if exact else "NOT equal")
+    print(lines[-1])
+    if options.record and exact:
+        record = json.load(open(RECORD)) if os.path.exists(RECORD) else {"equivalent": []}
+        record["equivalent"].append({"from": blob_of(options.baseline), "to": blob_of(os.path.join(ROOT, "rest.py")),
+                                     "command": shlex.join(["python", "benchmarks/equivalence.py", *sys.argv[1:]]),
+                                     "output": "\n".join(lines)})
+        with open(RECORD, "w") as f:
+            json.dump(record, f, indent=1)
+            f.write("\n")
+        print(f"recorded in {os.path.relpath(RECORD, ROOT)}")
+    return exact
 
 
 if __name__ == "__main__":
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--baseline", required=True, help="the other rest.py")
-    parser.add_argument("--env-id", default="Hopper-v4")
-    parser.add_argument("--algo", default="ppo")
-    parser.add_argument("--skill-nets", default=None)
-    parser.add_argument("--schedule", default=None)
-    parser.add_argument("--num-skills", type=int, default=10)
-    parser.add_argument("--iterations", type=int, default=3, help="PPO iterations after the initial RND phase")
-    parser.add_argument("--seed", type=int, default=1)
-    options = parser.parse_args()
-    flags = dict(num_envs=1, num_steps=2048, num_minibatches=32, update_epochs=10, anneal_lr=True) \
-        if options.algo == "ppo" else {}
-    modules = {}
-    with tempfile.TemporaryDirectory() as folder:
-        for name, path in (("baseline", options.baseline), ("this", os.path.join(ROOT, "rest.py"))):
-            module = load_baseline(path)
-            args = module.resolve_args(module_args(module, folder, name, env_id=options.env_id, algo=options.algo,
-                                                   skill_nets=options.skill_nets, schedule=options.schedule,
-                                                   num_skills=options.num_skills,
-                                                   seed=options.seed, eval_every_rounds=10**6, **flags))
-            rounds = args.num_skills if args.algo == "rest" else 0  # ReST's initial RND phase
-            args.total_timesteps = (options.iterations + rounds) * args.num_envs * args.num_steps
-            module.main(args)
-            modules[name] = torch.load(os.path.join(folder, name, "checkpoint.pt"), weights_only=False)["modules"]
-    print(f"{options.env_id} --algo {options.algo} --skill-nets {args.skill_nets} --schedule {args.schedule}, "
-          f"seed {options.seed}, {options.iterations} PPO iterations; per network, the largest "
-          "max |this - baseline| / max |this| over its tensors:")
-    worst = 0.0
-    for k, (this, baseline) in enumerate(zip(modules["this"], modules["baseline"])):
-        # per tensor: the largest difference relative to the tensor's own largest magnitude
-        relative = {key: float((value.double() - baseline[key].double()).abs().max() / value.double().abs().max().clamp(min=1e-12))
-                    for key, value in this.items()}
-        key = max(relative, key=relative.get)
-        worst = max(worst, relative[key])
-        print(f"  network {k:<3} {relative[key]:10.3g}  ({key})")
-    print(f"largest relative difference {worst:.3g}")
+    sys.exit(0 if main(tyro.cli(Options, description=__doc__)) else 1)
