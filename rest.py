@@ -1066,15 +1066,20 @@ def load_run(run_dir, device="cpu"):
     return args, training, views
 
 
+def check_init_from(args):
+    """Refuse, before the run folder is made, an --init-from run whose skill --init-skill cannot start this run."""
+    saved = load_checkpoint(args.init_from, Args, PROGRESS)[0]
+    if saved.env_id != args.env_id or args.init_skill >= saved.num_skills or saved.hidden != args.hidden:
+        fail(f"--init-from {args.init_from} is a {saved.env_id} run of {saved.num_skills} skills, --hidden "
+             f"{saved.hidden}: --env-id {args.env_id} --init-skill {args.init_skill} --hidden {args.hidden} "
+             "does not fit it")
+
+
 def init_from_skill(args, training):
     """--init-from: PPO's network starts as skill --init-skill of a saved run: its policy, value and observation
     normaliser (the return statistics start afresh: the reward is a new one). A shared network's one-hot skill
     input, normalised, is a constant: it is folded into the first layers' biases, the same function of the state."""
     saved, source, _ = load_run(args.init_from)
-    if saved.env_id != args.env_id or args.init_skill >= saved.num_skills or saved.hidden != args.hidden:
-        fail(f"--init-from {args.init_from} is a {saved.env_id} run of {saved.num_skills} skills, --hidden "
-             f"{saved.hidden}: --env-id {args.env_id} --init-skill {args.init_skill} --hidden {args.hidden} "
-             "does not fit it")
     shared = algorithm(saved).shared
     state = {k: v.clone() for k, v in source.skills[0 if shared else args.init_skill]
              .state_dict().items() if not k.startswith("return_rms")}
@@ -1098,6 +1103,8 @@ def main(args, given=None):
         args, payload, overrides = saved_run(args, given, PROGRESS)
     args = resolve_args(args)
     run_dir = args.eval or args.resume or run_folder(args.runs_dir, args.run_name)
+    if args.init_from and payload is None:
+        check_init_from(args)
     lock = open_run_folder(run_dir, new_run=payload is None, overwrite=args.overwrite)
     try:
         device = torch.device("cuda" if args.cuda and torch.cuda.is_available() else "cpu")

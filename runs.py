@@ -3,6 +3,7 @@ by the process that uses it, files written atomically, the checks of a checkpoin
 and of --resume / --eval given values they would ignore. rest.py imports this; nothing here is the algorithm."""
 
 import dataclasses
+import errno
 import fcntl
 import math
 import os
@@ -72,10 +73,18 @@ def check_finite(stats, trained, where, run_dir):
 
 
 def write_atomically(path, write):
-    """write(file) into a temporary file, then rename it: a kill mid-write never leaves a partial file."""
-    with open(path + ".tmp", "wb") as f:
-        write(f)
-    os.replace(path + ".tmp", path)
+    """write(file) into a temporary file, then rename it: a kill mid-write never leaves a partial file, and a write
+    that fails (a full disk) removes its temporary file, keeps the previous file and stops with one line."""
+    try:
+        with open(path + ".tmp", "wb") as f:
+            write(f)
+        os.replace(path + ".tmp", path)
+    except (OSError, RuntimeError) as error:  # torch.save reports a failed write as a RuntimeError
+        if os.path.exists(path + ".tmp"):
+            os.remove(path + ".tmp")
+        full = getattr(error, "errno", None) == errno.ENOSPC or shutil.disk_usage(os.path.dirname(path) or ".").free < 2**20
+        fail(f"cannot write {path!r}: {'no space left on its disk' if full else str(error).splitlines()[0]}; "
+             "the run folder keeps its previous files")
 
 
 def write_checkpoint(run_dir, payload):
@@ -85,9 +94,13 @@ def write_checkpoint(run_dir, payload):
 
 
 def run_folder(runs_dir, run_name):
-    if os.path.isabs(run_name) or {"", ".", ".."} & set(run_name.replace("\\", "/").split("/")):
+    parts = run_name.replace("\\", "/").split("/")
+    if os.path.isabs(run_name) or {"", ".", ".."} & set(parts) or not all(part.strip() for part in parts):
         fail(f"--run-name must name a folder under --runs-dir (not empty, no '.' or '..', not absolute), "
              f"got {run_name!r}")
+    if not run_name.isprintable() or max(len(part.encode()) for part in parts) > 255:
+        fail(f"--run-name must be printable characters (no newline, tab or other control character), at most 255 "
+             f"bytes a folder, got {run_name[:80]!r}" + ("..." if len(run_name) > 80 else ""))
     return os.path.join(runs_dir, run_name)
 
 
@@ -106,6 +119,9 @@ def open_run_folder(run_dir, new_run, overwrite):
     except BlockingIOError:
         os.close(lock)
         fail(f"{run_dir!r} is in use by another rest.py process; wait for it, or pick another --run-name")
+    for name in os.listdir(run_dir):  # what a killed process was writing: never read, the lock says it is ours now
+        if name.endswith(".tmp"):
+            os.remove(os.path.join(run_dir, name))
     if new_run and any(os.path.exists(os.path.join(run_dir, name)) for name in ("checkpoint.pt", "eval.json")):
         if not overwrite:
             os.close(lock)

@@ -130,14 +130,14 @@ def changed(before, after):
 def test_schedule_follows_algorithm_1(tmp_path, monkeypatch):
     """Algorithm 1: every RND is fitted once before any policy update, then skills 1..N in order, M epochs each, round after round."""
     calls, captured = [], {}
-    original_new_state, original_fit, original_ppo = rest.new_training_state, rest.fit_model, rest.ppo_update
+    original_new_state, original_fit, original_ppo = rest.new_training_state, rest.fit_network, rest.ppo_update
 
     def capture_state(*a, **k):
         captured["training"] = original_new_state(*a, **k)
         return captured["training"]
 
     def record_fit(rnd, *a, **k):
-        calls.append(("rnd", [id(r) for r in captured["training"].models].index(id(rnd))))
+        calls.append(("rnd", [id(r) for r in captured["training"].reward_model.networks].index(id(rnd))))
         return original_fit(rnd, *a, **k)
 
     def record_ppo(args, skill, *a, **k):
@@ -145,7 +145,7 @@ def test_schedule_follows_algorithm_1(tmp_path, monkeypatch):
         return original_ppo(args, skill, *a, **k)
 
     monkeypatch.setattr(rest, "new_training_state", capture_state)
-    monkeypatch.setattr(rest, "fit_model", record_fit)
+    monkeypatch.setattr(rest, "fit_network", record_fit)
     monkeypatch.setattr(rest, "ppo_update", record_ppo)
     args = small_args(tmp_path)
     rest.main(args)
@@ -167,9 +167,9 @@ def test_only_the_active_skill_changes_during_its_epochs(tmp_path, monkeypatch):
     def checked(args, training, envs, views, episodes, *a, **k):
         i = int(episodes.z[0])
         assert bool((episodes.z == i).all())
-        before = snapshot(training.skills + training.models)
+        before = snapshot(training.skills + training.reward_model.networks)
         stats = original(args, training, envs, views, episodes, *a, **k)
-        moved = changed(before, snapshot(training.skills + training.models))
+        moved = changed(before, snapshot(training.skills + training.reward_model.networks))
         N = args.num_skills
         assert moved[i] and moved[N + i]
         assert not any(m for j, m in enumerate(moved) if j not in (i, N + i))
@@ -187,7 +187,7 @@ def test_every_skill_starts_as_a_copy_of_one_policy_and_one_rnd_pair(tmp_path):
     envs = rest.make_envs(args, 2)
     views = rest.Views("DoorMaze-v0", envs.single_observation_space)
     training = rest.new_training_state(args, views, envs.single_action_space, "cpu")
-    for group in (training.skills, training.models):
+    for group in (training.skills, training.reward_model.networks):
         first = group[0].state_dict()
         for module in group[1:]:
             assert all(torch.equal(first[k], v) for k, v in module.state_dict().items())
@@ -408,23 +408,21 @@ def test_parallel_schedule_updates_every_skill_each_iteration(tmp_path, monkeypa
     iterations = []
 
     def checked(args, training, *a, **k):
-        before = snapshot(training.skills + training.models)
+        before = snapshot(training.skills + training.reward_model.networks)
         stats = original(args, training, *a, **k)
-        iterations.append(changed(before, snapshot(training.skills + training.models)))
+        iterations.append(changed(before, snapshot(training.skills + training.reward_model.networks)))
         return stats
 
     monkeypatch.setattr(rest, "train_iteration", checked)
-    rest.main(small_args(tmp_path, algo="diayn", skill_nets="independent", num_envs=32, total_timesteps=32 * 25 * 6))
+    rest.main(small_args(tmp_path, algo="diayn-i", num_envs=32, total_timesteps=32 * 25 * 6))
     assert len(iterations) == 6
     assert all(len(moved) == 4 and all(moved) for moved in iterations)
 
 
-@pytest.mark.parametrize("algo, skill_nets, schedule", [
-    ("rest", "independent", None), ("rest", "independent", "parallel"), ("diayn", "shared", None),
-    ("diayn", "independent", None), ("dads", "shared", None), ("dads", "independent", None)])
-def test_every_algorithm_trains_and_evaluates_on_a_maze(tmp_path, algo, skill_nets, schedule):
+@pytest.mark.parametrize("algo", ["rest", "rest-parallel", "diayn", "diayn-i", "dads", "dads-i"])
+def test_every_algorithm_trains_and_evaluates_on_a_maze(tmp_path, algo):
     """Smoke run of ReST, its parallel ablation, DIAYN(-i) and DADS(-i): eval.json holds SC in [0,1] and MI in [0, log N]."""
-    args = small_args(tmp_path, algo=algo, skill_nets=skill_nets, schedule=schedule)
+    args = small_args(tmp_path, algo=algo)
     result = rest.main(args)
     assert result == read_eval(args)
     assert result["algo"] == algo
@@ -435,13 +433,13 @@ def test_every_algorithm_trains_and_evaluates_on_a_maze(tmp_path, algo, skill_ne
 
 
 @pytest.mark.parametrize("argv, words", [
-    (["--algo", "diayn", "--schedule", "recurrent"], ["diayn", "recurrent"]),
-    (["--algo", "rest", "--skill-nets", "shared"], ["shared"]),
+    (["--algo", "lsd"], ["--algo 'lsd'", "rest, rest-parallel, diayn"]),
+    (["--algo", "diayn", "--init-from", "runs/x"], ["--init-from", "diayn"]),
 ])
-def test_incompatible_algorithm_options_are_refused(argv, words):
-    """The baselines are parallel and ReST's skills are independent networks: other mixes get one clear line."""
+def test_an_unknown_algorithm_or_a_misplaced_option_is_refused_in_one_line(argv, words):
+    """An algorithm is a row of ALGORITHMS: any other name, or an option its row cannot take, gets one clear line."""
     result = run_cli(*argv)
-    assert result.returncode == 2 and "Traceback" not in result.stderr
+    assert result.returncode == 2 and "Traceback" not in result.stderr and len(result.stderr.splitlines()) == 1
     for word in words:
         assert word in result.stderr
 
@@ -456,18 +454,25 @@ def test_each_sample_is_paid_eq7_of_the_other_skills_rnd_errors_on_its_next_stat
     for rnd in rnds:
         rnd.obs_rms.update(torch.rand(50, 2) * torch.rand(2))
     obs, z = torch.rand(30, 2), torch.randint(4, (30,))
-    args = rest.resolve_args(rest.Args(alpha=2.0, hard_min=hard_min))
-    reward = rest.intrinsic_reward(args, rnds, obs, obs, z)
+    args = rest.resolve_args(rest.Args(algo="rest-parallel", alpha=2.0, hard_min=hard_min, num_skills=4))
+    model = rest.SkillRNDs(args, 2, "cpu")
+    model.networks = rnds
+    reward = model.reward(obs, obs, z, None)
     with torch.no_grad():
         errors = torch.stack([rnd.rnd_error(obs) for rnd in rnds])
         expected = torch.stack([rest.rest_reward(errors[:, b:b + 1], int(z[b]), 2.0, hard_min)[0] for b in range(30)])
     assert torch.allclose(reward, expected, rtol=1e-5, atol=1e-6)
 
 
-def test_baselines_default_to_the_papers_shared_network_and_rest_to_independent_ones():
+def test_baselines_are_the_papers_shared_network_and_rest_independent_ones():
     """Section 4: DIAYN and DADS condition one network on z; ReST (and DIAYN-i / DADS-i) use one network per skill."""
-    for algo, expected in (("rest", "independent"), ("diayn", "shared"), ("dads", "shared"), ("ppo", "independent")):
-        assert rest.resolve_args(rest.Args(algo=algo)).skill_nets == expected
+    for algo, shared in (("rest", False), ("diayn", True), ("dads", True), ("diayn-i", False), ("ppo", False)):
+        args = rest.resolve_args(rest.Args(algo=algo))
+        envs = rest.make_envs(args, 1)
+        views = rest.Views(args.env_id, envs.single_observation_space)
+        training = rest.new_training_state(args, views, envs.single_action_space, "cpu")
+        assert rest.ALGORITHMS[algo].shared == shared
+        assert len(training.skills) == (1 if shared else args.num_skills)
 
 
 def test_ppo_ratio_starts_at_one_on_the_rollout_it_was_collected_with(tmp_path, monkeypatch):
@@ -511,14 +516,12 @@ def test_dads_fit_uses_the_own_skill_term_of_the_n_way_log_likelihood():
 
 
 @pytest.mark.parametrize("env_id", ["DoorMaze-v0", "GridWorld2x2-v0", "Hopper-v4"])
-@pytest.mark.parametrize("skill_nets,schedule", [("independent", "parallel"), ("shared", "parallel"),
-                                                 ("independent", "recurrent")])
-def test_act_gives_every_env_its_own_skill_s_action_log_prob_and_value(env_id, skill_nets, schedule):
+@pytest.mark.parametrize("algo", ["rest-parallel", "diayn", "rest"])
+def test_act_gives_every_env_its_own_skill_s_action_log_prob_and_value(env_id, algo):
     """One act() for rollouts, evaluation and videos: each env's log-prob and value are its own skill's network's
     (the parallel schedule mixes skills in one batch), a seeded generator repeats its actions, greedy is the mode."""
     torch.manual_seed(0)
-    algo = "rest" if skill_nets == "independent" else "diayn"
-    args = rest.resolve_args(rest.Args(env_id=env_id, algo=algo, skill_nets=skill_nets, schedule=schedule))
+    args, shared = rest.resolve_args(rest.Args(env_id=env_id, algo=algo)), rest.ALGORITHMS[algo].shared
     envs = rest.make_envs(args, 2)
     views = rest.Views(env_id, envs.single_observation_space)
     training = rest.new_training_state(args, views, envs.single_action_space, "cpu")
@@ -526,7 +529,7 @@ def test_act_gives_every_env_its_own_skill_s_action_log_prob_and_value(env_id, s
         for p in skill.parameters():
             p.data += 0.3 * torch.randn_like(p)
         skill.obs_rms.update(torch.randn(50, policy_dim(args, views.policy_dim)) * 2 + 1)
-    z = torch.full((64,), 2) if schedule == "recurrent" else torch.randint(args.num_skills, (64,))
+    z = torch.full((64,), 2) if rest.ALGORITHMS[algo].schedule == "recurrent" else torch.randint(args.num_skills, (64,))
     obs = torch.rand(64, views.policy_dim)
     action, logprob, value, env_action = rest.act(args, training.skills, obs, z, torch.Generator().manual_seed(3))
     again = rest.act(args, training.skills, obs, z, torch.Generator().manual_seed(3))
@@ -534,7 +537,7 @@ def test_act_gives_every_env_its_own_skill_s_action_log_prob_and_value(env_id, s
                for a, b in zip((action, logprob, value, env_action), again))
     greedy = rest.act(args, training.skills, obs, z, greedy=True)[0]
     for e in range(64):  # each env's numbers are its own skill's network's
-        skill = training.skills[0 if skill_nets == "shared" else int(z[e])]
+        skill = training.skills[0 if shared else int(z[e])]
         x = rest.policy_input(args, obs[e:e + 1], z[e:e + 1])
         with torch.no_grad():
             assert torch.allclose(reference_log_prob(skill, x, action[e:e + 1]), logprob[e:e + 1], atol=1e-5)
@@ -584,7 +587,7 @@ def test_log_prob_entropy_is_torch_distributions_log_prob_and_entropy(env_id):
 
 
 def policy_dim(args, dim):
-    return dim + (args.num_skills if args.skill_nets == "shared" else 0)
+    return dim + (args.num_skills if rest.ALGORITHMS[args.algo].shared else 0)
 
 
 @pytest.mark.parametrize("env_id", ["Hopper-v4", "GridWorld2x2-v0", "DoorMaze-v0"])
@@ -621,7 +624,7 @@ def test_seed_zero_trains(tmp_path):
 
 
 def test_parallel_schedules_initial_rnd_phase_keeps_each_skill_for_its_whole_rollout(tmp_path, monkeypatch):
-    """Algorithm 1's first loop: skill i collects its own samples even with --schedule parallel, where episodes
+    """Algorithm 1's first loop: skill i collects its own samples even with --algo rest-parallel, where episodes
     ending mid-rollout (Hopper falls) would otherwise draw a new z ~ p(z)."""
     original, skills_seen = rest.collect_rollout, []
 
@@ -632,6 +635,6 @@ def test_parallel_schedules_initial_rnd_phase_keeps_each_skill_for_its_whole_rol
         return rollout
 
     monkeypatch.setattr(rest, "collect_rollout", spy)
-    rest.main(small_args(tmp_path, env_id="Hopper-v4", schedule="parallel", num_envs=2, num_steps=64,
+    rest.main(small_args(tmp_path, env_id="Hopper-v4", algo="rest-parallel", num_envs=2, num_steps=64,
                          total_timesteps=2 * 64 * 5, eval_every_rounds=1000))
     assert skills_seen == [[0], [1], [2]]

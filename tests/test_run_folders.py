@@ -315,20 +315,19 @@ def test_resume_refuses_a_flag_given_at_its_default_value(tmp_path, trained):
 def test_kill_in_the_initial_rnd_phase_resumes_to_the_uninterrupted_eval_json(tmp_path, monkeypatch, trained):
     """Issue 18, run folders: a run killed inside Algorithm 1's initial RND phase keeps the checkpoint saved
     before that phase, and --resume from it ends with the eval.json of the uninterrupted run."""
-    original, fits = rest.fit_reward_models, []
+    original, fits = rest.SkillRNDs.fit, []
 
-    def fit_then_die(args, training, *rest_of_args):
-        if not training.initialised:
-            fits.append(1)
-            if len(fits) == 2:  # skill 0's predictor is fitted, skill 1's is not
-                raise KeyboardInterrupt
-        return original(args, training, *rest_of_args)
+    def fit_then_die(model, *fit_args):
+        fits.append(1)
+        if len(fits) == 2:  # skill 0's predictor is fitted in the initial phase, skill 1's is not
+            raise KeyboardInterrupt
+        return original(model, *fit_args)
 
-    monkeypatch.setattr(rest, "fit_reward_models", fit_then_die)
+    monkeypatch.setattr(rest.SkillRNDs, "fit", fit_then_die)
     args = small_args(tmp_path)
     with pytest.raises(KeyboardInterrupt):
         rest.main(args)
-    monkeypatch.setattr(rest, "fit_reward_models", original)
+    monkeypatch.setattr(rest.SkillRNDs, "fit", original)
     _, payload = runs.load_checkpoint(str(tmp_path / "run"), rest.Args, rest.PROGRESS)
     assert payload["progress"]["initialised"] is False and payload["progress"]["global_step"] == 0
     assert rest.main(rest.Args(resume=str(tmp_path / "run"))) == trained[1]  # same args as the shared run
@@ -388,7 +387,7 @@ def test_sigkill_at_any_moment_never_leaves_a_partial_eval_json_figure_or_visita
 
 
 def modified_checkpoint(trained, tmp_path, edit):
-    payload = torch.load(os.path.join(trained[0], "checkpoint.pt"), map_location="cpu", weights_only=False)
+    payload = torch.load(os.path.join(trained[0], "checkpoint.pt"), map_location="cpu", weights_only=True)
     edit(payload)
     folder = tmp_path / "run"
     folder.mkdir()

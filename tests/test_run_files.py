@@ -1,0 +1,125 @@
+"""What reading and writing a run folder may never do: run code from a checkpoint, leave a partial file after a
+failed write, leave a folder behind a refused command, or take a name a folder cannot safely have."""
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+
+import pytest
+import torch
+
+import rest
+from cli import refused, refused_cli
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+TINY = ["--num-skills", "2", "--epochs-per-skill", "1", "--num-envs", "8", "--num-steps", "25", "--num-minibatches",
+        "2", "--update-epochs", "2", "--model-steps", "5", "--eval-rollouts", "2", "--eval-repeats", "1",
+        "--total-timesteps", "600"]
+
+
+def run_cli(*argv, cwd):
+    return subprocess.run([sys.executable, os.path.join(ROOT, "rest.py"), *argv], capture_output=True, text=True,
+                          cwd=cwd, timeout=120)
+
+
+@pytest.fixture(scope="module")
+def trained(tmp_path_factory):
+    """A finished tiny DoorMaze run's folder."""
+    folder = tmp_path_factory.mktemp("trained")
+    rest.main(rest.Args(**{key: value for key, value in (("runs_dir", str(folder)), ("run_name", "run"))},
+                        num_skills=2, epochs_per_skill=1, num_envs=8, num_steps=25, num_minibatches=2,
+                        update_epochs=2, model_steps=5, eval_rollouts=2, eval_repeats=1, total_timesteps=600))
+    return str(folder / "run")
+
+
+class Payload:
+    """A pickled object whose unpickling runs a shell command: what a hostile checkpoint.pt can hold."""
+
+    def __init__(self, marker):
+        self.marker = marker
+
+    def __reduce__(self):
+        return os.system, (f"touch {self.marker}",)
+
+
+def hostile_copy(trained, tmp_path, marker):
+    folder = tmp_path / "hostile"
+    shutil.copytree(trained, folder)
+    payload = torch.load(folder / "checkpoint.pt", weights_only=True)
+    payload["args"] = Payload(marker)
+    torch.save(payload, folder / "checkpoint.pt")
+    return str(folder)
+
+
+@pytest.mark.parametrize("command", ["--eval", "--resume", "--init-from"])
+def test_a_checkpoint_that_would_run_code_is_refused_and_the_code_never_runs(tmp_path, trained, command):
+    """Loading a run reads tensors and plain data only: the hostile file's command never runs, in any command."""
+    marker = tmp_path / "it-ran"
+    folder = hostile_copy(trained, tmp_path, marker)
+    argv = [command, folder] if command != "--init-from" else ["--algo", "ppo", "--init-from", folder,
+                                                                 "--runs-dir", str(tmp_path / "runs")]
+    line = refused_cli(run_cli(*argv, cwd=tmp_path))
+    assert "checkpoint" in line and not marker.exists()
+    assert not (tmp_path / "runs").exists()  # nothing was made for the refused command
+
+
+def test_the_shipped_checkpoints_load_as_plain_data():
+    """Every shipped checkpoint loads with torch's weights-only reader, so its runs are evaluated without risk."""
+    folders = sorted(os.listdir(os.path.join(ROOT, "results", "checkpoints")))
+    assert len(folders) == 9
+    for name in folders:
+        args, training, _ = rest.load_run(os.path.join(ROOT, "results", "checkpoints", name))
+        assert args.algo in rest.ALGORITHMS and len(training.skills) >= 1
+
+
+def test_a_refused_init_from_leaves_no_run_folder(tmp_path, trained):
+    """--init-from is checked before the run folder exists: a refused command leaves nothing behind."""
+    line = refused_cli(run_cli("--algo", "ppo", "--init-from", trained, "--init-skill", "7", "--runs-dir",
+                               str(tmp_path / "runs"), cwd=tmp_path))
+    assert "--init-skill 7" in line and not (tmp_path / "runs").exists()
+
+
+@pytest.mark.parametrize("name", ["a\nb", "tab\there", "bell\x07", " ", "  /x", "x" * 256])
+def test_run_names_a_folder_cannot_safely_have_are_refused_before_runs_dir_is_made(tmp_path, capsys, name):
+    """A run name is printable, not blank and at most 255 bytes a folder; --runs-dir is not made for a refused one."""
+    args = rest.Args(run_name=name, runs_dir=str(tmp_path / "runs"))
+    line = refused(capsys, rest.main, args)
+    assert "--run-name" in line and not (tmp_path / "runs").exists()
+
+
+def test_a_maze_name_too_long_for_a_folder_is_refused_naming_the_file_and_field(tmp_path, capsys):
+    maze = tmp_path / "long.json"
+    maze.write_text(json.dumps({"name": "M" * 300, "walls": [], "start": [0.5, 0.5], "horizon": 50}))
+    line = refused(capsys, rest.main, rest.Args(env_id=str(maze), runs_dir=str(tmp_path / "runs")))
+    assert str(maze) in line and "'name'" in line and not (tmp_path / "runs").exists()
+
+
+def test_a_stray_temporary_file_of_a_killed_write_is_removed_when_the_run_is_opened(tmp_path, trained):
+    folder = tmp_path / "run"
+    shutil.copytree(trained, folder)
+    for name in ("skills.png.tmp", "checkpoint.pt.tmp"):
+        (folder / name).write_bytes(b"partial")
+    rest.main(rest.Args(eval=str(folder)))
+    assert not [name for name in os.listdir(folder) if name.endswith(".tmp")]
+
+
+def test_a_full_disk_stops_with_one_line_removes_the_partial_file_and_keeps_the_last_checkpoint(tmp_path, trained):
+    """A write that fails for want of space: one line naming the folder and "no space left", no partial file,
+    the previous checkpoint intact (so --resume goes on from it)."""
+    disk = tmp_path / "disk"
+    disk.mkdir()
+    if subprocess.run(["mount", "-t", "tmpfs", "-o", "size=1200k", "tmpfs", str(disk)]).returncode:
+        pytest.skip("needs a small tmpfs (root)")
+    try:
+        size = os.path.getsize(os.path.join(trained, "checkpoint.pt"))
+        (disk / "filler").write_bytes(b"\0" * (shutil.disk_usage(disk).free - int(1.5 * size) - 20_000))
+        line = refused_cli(run_cli(*TINY, "--runs-dir", str(disk), "--run-name", "run", cwd=tmp_path))
+        folder = disk / "run"
+        assert "no space left" in line and str(folder) in line
+        assert not [name for name in os.listdir(folder) if name.endswith(".tmp")]
+        _, payload = rest.load_checkpoint(str(folder), rest.Args, rest.PROGRESS)  # the last whole checkpoint
+        assert payload["progress"]["global_step"] < 600  # a whole checkpoint of an earlier state
+    finally:
+        subprocess.run(["umount", str(disk)])
