@@ -21,6 +21,9 @@ Run `python mazes.py --plot results/mazes_random.png` to draw the four mazes wit
 import functools
 import io
 import json
+import os
+import reprlib
+import stat
 import sys
 from dataclasses import dataclass
 
@@ -39,6 +42,13 @@ DOOR_WIDTH = 0.1  # assumption 2
 WALL_MARGIN = 1e-4  # the point mass keeps this clearance from every wall, so rounding can never put it on one
 CONTACT_GAP = 1e-9  # a contact stops this far outside the clearance, never exactly on its edge
 DEFAULT_BINS = 10  # cells per side of the metric grid (assumption 5)
+SWEEP_PAIRS = 2**18  # sweep takes at most this many (wall, path) pairs at once: its memory stays bounded for any maze
+
+# What a maze file may ask for: loading it, checking its reachable cells and evaluating on it stay small and quick.
+MAX_FILE_BYTES = 2**20  # 1 MiB: MAX_WALLS walls written at full float precision take under 100 kB
+MAX_WALLS = 1_000  # 50 times the built-in mazes' most; every step and the reachability check scan every wall
+MAX_HORIZON = 10_000  # 100 times the built-in mazes' longest; evaluation runs rollouts x horizon steps
+MAX_NAME_LENGTH = 64  # the name names the run folders, and a file name has at most 255 bytes
 
 
 # ---------------------------------------------------------------- the mazes: walls, start, horizon
@@ -111,39 +121,90 @@ MAZES = {
 
 def load_maze(path):
     """Your own maze, as data: a JSON file {"name": "MyMaze", "walls": [[x0, y0, x1, y1], ...], "start": [x, y],
-    "horizon": 50} (walls besides the square's border, which every maze has). The Maze constructor's rules hold,
-    and the start must reach at least one other cell of the metric grid. A bad file raises ValueError naming the
-    file and the field."""
+    "horizon": 50} (walls besides the square's border, which every maze has), checked by `maze_from_data`. Only a
+    regular file of at most MAX_FILE_BYTES is read: a FIFO, a device or a directory is refused unread (opened
+    non-blocking, so a FIFO put in its place cannot stall). A bad file raises ValueError, one line naming the file
+    and the field."""
     try:
-        with open(path) as f:
-            data = json.load(f)
-    except (OSError, ValueError) as error:
+        regular = stat.S_ISREG(os.stat(path).st_mode)
+        if regular:
+            with open(os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0)), "rb") as f:
+                regular = stat.S_ISREG(os.fstat(f.fileno()).st_mode)  # the path may have changed since os.stat
+                text = f.read(MAX_FILE_BYTES + 1) if regular else b""
+    except OSError as error:
+        raise ValueError(f"{path}: cannot read it ({error})") from None
+    if not regular:
+        raise ValueError(f"{path}: not a regular file; a maze file cannot be a FIFO, a device or a directory")
+    if len(text) > MAX_FILE_BYTES:
+        raise ValueError(f"{path}: larger than MAX_FILE_BYTES = {MAX_FILE_BYTES} bytes")
+    try:
+        data = json.loads(text)
+    except RecursionError:
+        raise ValueError(f"{path}: JSON nested too deeply to read; a maze file nests 3 deep") from None
+    except ValueError as error:
         raise ValueError(f"{path}: cannot read it as JSON ({error})") from None
+    return maze_from_data(data, path)
+
+
+def maze_from_data(data, source, allow_builtin=False):
+    """The Maze that `data` (load_maze's file format, parsed) describes. The Maze constructor's rules hold, the
+    start must reach at least one other cell of the metric grid, and the file limits (MAX_WALLS, MAX_HORIZON,
+    MAX_NAME_LENGTH) apply. A bad field raises ValueError, one line naming `source` (where the data came from)
+    and the field. A built-in maze's name is refused, so that no file passes for a built-in maze; with
+    allow_builtin it is accepted when the data is exactly that maze's `maze_data`, and the built-in Maze is
+    returned."""
     fields = {"name": str, "walls": list, "start": list, "horizon": int}
     if not isinstance(data, dict):
-        raise ValueError(f"{path}: expected a JSON object with keys {', '.join(fields)}")
+        raise ValueError(f"{source}: expected a JSON object with keys {', '.join(fields)}")
     for key, kind in fields.items():
         if key not in data:
-            raise ValueError(f"{path}: missing key {key!r}")
+            raise ValueError(f"{source}: missing key {key!r}")
         if not isinstance(data[key], kind) or isinstance(data[key], bool):
-            raise ValueError(f"{path}: {key!r} must be a {kind.__name__}, got {data[key]!r}")
+            raise ValueError(f"{source}: {key!r} must be a {kind.__name__}, got {reprlib.repr(data[key])}")
     if unknown := set(data) - set(fields):
-        raise ValueError(f"{path}: unknown keys {sorted(unknown)}; a maze has {', '.join(fields)}")
-    if not data["name"].isidentifier() or data["name"] in MAZES:
-        raise ValueError(f"{path}: 'name' must be a new identifier (not {', '.join(MAZES)}), got {data['name']!r}")
+        raise ValueError(f"{source}: unknown keys {reprlib.repr(sorted(unknown, key=str))}; a maze has "
+                         f"{', '.join(fields)}")
+    builtin = allow_builtin and data["name"] in MAZES
+    if data["name"] in MAZES and not builtin:
+        raise ValueError(f"{source}: 'name' must be new, not a built-in maze ({', '.join(MAZES)}), "
+                         f"got {data['name']!r}")
+    if not builtin and (not data["name"].isidentifier() or len(data["name"]) > MAX_NAME_LENGTH):
+        raise ValueError(f"{source}: 'name' must be an identifier of at most MAX_NAME_LENGTH = {MAX_NAME_LENGTH} "
+                         f"characters, got {reprlib.repr(data['name'])}")
+    if len(data["walls"]) > MAX_WALLS:
+        raise ValueError(f"{source}: 'walls' holds {len(data['walls'])} walls, more than MAX_WALLS = {MAX_WALLS}")
     if not all(isinstance(wall, list) and len(wall) == 4 and all(type(v) in (int, float) for v in wall)
                for wall in data["walls"]):
-        raise ValueError(f"{path}: 'walls' must be a list of [x0, y0, x1, y1] number lists")
+        raise ValueError(f"{source}: 'walls' must be a list of [x0, y0, x1, y1] number lists")
     if len(data["start"]) != 2 or not all(type(v) in (int, float) for v in data["start"]):
-        raise ValueError(f"{path}: 'start' must be [x, y], got {data['start']!r}")
+        raise ValueError(f"{source}: 'start' must be [x, y], got {reprlib.repr(data['start'])}")
+    if data["horizon"] > MAX_HORIZON:
+        raise ValueError(f"{source}: 'horizon' must be at most MAX_HORIZON = {MAX_HORIZON} steps, "
+                         f"got {reprlib.repr(data['horizon'])}")
     try:
         maze = Maze(data["name"], np.array(data["walls"], dtype=np.float64).reshape(-1, 4), tuple(data["start"]),
                     data["horizon"])
+    except OverflowError:
+        raise ValueError(f"{source}: 'walls' and 'start' must lie in [0, 1], got a number beyond floats") from None
     except ValueError as error:
-        raise ValueError(f"{path}: {error}") from None
+        raise ValueError(f"{source}: {error}") from None
+    if builtin:
+        known = MAZES[maze.name]
+        if (maze.walls.tobytes(), maze.start, maze.horizon) != (known.walls.tobytes(), known.start, known.horizon):
+            raise ValueError(f"{source}: 'name' {maze.name} is a built-in maze, but the walls, start or horizon differ")
+        return known
     if reachable_cells(maze).sum() < 2:
-        raise ValueError(f"{path}: the start reaches no other cell of the {DEFAULT_BINS} x {DEFAULT_BINS} grid")
+        raise ValueError(f"{source}: the start reaches no other cell of the {DEFAULT_BINS} x {DEFAULT_BINS} grid")
     return maze
+
+
+def maze_data(maze):
+    """A maze (or its name) as plain JSON data in load_maze's file format: name, walls without the square's
+    border (the constructor adds it), start, horizon. maze_from_data(maze_data(maze), source) rebuilds the same
+    walls, byte for byte, start, horizon and name (allow_builtin=True for a built-in maze)."""
+    maze = resolve_maze(maze)
+    return {"name": maze.name, "walls": maze.walls[4:].tolist(), "start": [float(v) for v in maze.start],
+            "horizon": int(maze.horizon)}
 
 
 def resolve_maze(maze):
@@ -175,9 +236,15 @@ def sweep(position, motion, boxes):
     everywhere when there is no contact within this motion. Slab method: on axis a the path is inside a
     box, centre c and half-size h, for t between (c - p) / d -/+ h / |d|; it touches the box when its
     latest entry comes no later than its earliest exit. Elementwise only, so a row's result never depends
-    on the other rows (a matrix product would round differently for different B).
+    on the other rows (a matrix product would round differently for different B); that lets it take the
+    paths SWEEP_PAIRS // walls at a time, bounding its memory for any maze without changing a bit.
     """
     centre, half = boxes
+    width = max(1, SWEEP_PAIRS // centre.shape[1])
+    if position.shape[1] > width:
+        parts = [sweep(position[:, i:i + width], motion[:, i:i + width], boxes)
+                 for i in range(0, position.shape[1], width)]
+        return np.concatenate([time for time, _ in parts]), np.concatenate([normal for _, normal in parts], 1)
     inverse = 1.0 / (motion + np.copysign(1e-200, motion))  # a still axis gets huge slab times, never 0/0
     middle = (centre - position[:, None]) * inverse[:, None]  # (axis, wall, env)
     spread = half * np.abs(inverse)[:, None]
@@ -317,10 +384,18 @@ for _name in MAZES:
 
 
 # ---------------------------------------------------------------- metrics (Section 4.1, "Evaluation Metrics")
+def cells_of(positions, bins):
+    """The bins x bins grid cells of positions [..., 2] in [0, 1]^2: int64 [..., 2] of (column, row) = (i, j)
+    indices in [0, bins - 1]. Cell (i, j) is x in [i / bins, (i + 1) / bins), y in [j / bins, (j + 1) / bins);
+    a coordinate of exactly 1.0 falls in the last cell. positions * bins is rounded in the positions' own
+    dtype (float32 stays float32), then truncated."""
+    positions = np.asarray(positions)
+    return np.clip((positions * positions.dtype.type(bins)).astype(np.int64), 0, bins - 1)
+
+
 def cell_counts(positions_per_skill, bins):
-    """(N, bins * bins) visit counts: row i counts skill i's positions per cell. Cell (i, j) is
-    x in [i / bins, (i + 1) / bins), y in [j / bins, (j + 1) / bins), flattened as i * bins + j; a
-    coordinate of exactly 1.0 falls in the last cell."""
+    """(N, bins * bins) visit counts: row i counts skill i's positions per cell (i, j) of `cells_of`,
+    flattened as i * bins + j; positions are taken as float64."""
     if int(bins) != bins or bins < 1:
         raise ValueError(f"bins must be a positive integer, got {bins}")
     if len(positions_per_skill) == 0:
@@ -332,7 +407,7 @@ def cell_counts(positions_per_skill, bins):
             raise ValueError(f"skill {skill}: positions must be a non-empty (M, 2) array, got shape {positions.shape}")
         if not (np.isfinite(positions).all() and (positions >= 0).all() and (positions <= 1).all()):
             raise ValueError(f"skill {skill}: positions must be finite and lie in [0, 1]^2")
-        cell = np.minimum((positions * bins).astype(np.int64), bins - 1)
+        cell = cells_of(positions, bins)
         counts[skill] = np.bincount(cell[:, 0] * bins + cell[:, 1], minlength=bins * bins)
     return counts
 
@@ -388,7 +463,7 @@ def reachable_cells(maze, bins=DEFAULT_BINS):
     open_x = (sweep(nodes, np.broadcast_to([[1 / n], [0.0]], nodes.shape), boxes)[0] > 1).reshape(n, n)[:-1]
     open_y = (sweep(nodes, np.broadcast_to([[0.0], [1 / n]], nodes.shape), boxes)[0] > 1).reshape(n, n)[:, :-1]
     reached = np.zeros((n, n), dtype=bool)
-    reached[tuple((np.asarray(maze.start) * n).astype(int))] = True
+    reached[tuple(cells_of(maze.start, n))] = True
     while True:
         grown = reached.copy()
         grown[1:] |= reached[:-1] & open_x

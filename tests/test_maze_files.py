@@ -1,8 +1,10 @@
-"""Your own maze (issue 17): a JSON file of walls, start and horizon trains and evaluates exactly as the four built-in
-mazes do, and a malformed file is refused with one line naming the file and the field, exit status 2."""
+"""Your own maze: a JSON file of walls, start and horizon trains and evaluates exactly as the four built-in mazes do,
+a malformed file is refused with one line naming the file and the field, exit status 2, and no file can exhaust the
+machine's memory or block the run."""
 
 import json
 import os
+import resource
 import subprocess
 import sys
 
@@ -91,3 +93,106 @@ def test_a_malformed_maze_file_on_the_command_line_gives_no_traceback(tmp_path):
                            str(tmp_path / "runs")], capture_output=True, text=True, timeout=120)
     lines = [line for line in done.stderr.splitlines() if line.strip()]
     assert done.returncode == 2 and len(lines) == 1 and "Traceback" not in done.stderr and path in lines[0]
+
+
+# ---------------------------------------------------------------- files that could exhaust or block the machine
+MEMORY_LIMIT = 3 * 2**30  # address space for a rest.py run in these tests: its imports take about 0.7 GiB
+
+
+def limit_memory():
+    resource.setrlimit(resource.RLIMIT_AS, (MEMORY_LIMIT, MEMORY_LIMIT))
+
+
+def link_to_dev_zero(folder):
+    path = folder / "zero.json"
+    path.symlink_to("/dev/zero")
+    return str(path)
+
+
+def fifo(folder):
+    path = folder / "fifo.json"
+    os.mkfifo(path)  # nothing ever writes to it: opening it for reading blocks unless done non-blocking
+    return str(path)
+
+
+HOSTILE_FILES = {
+    "link_to_dev_zero": (link_to_dev_zero, ["not a regular file"]),
+    "fifo": (fifo, ["not a regular file"]),
+    "deep_nesting": (lambda folder: write(folder, "[" * 100_000 + "]" * 100_000), ["nested too deeply"]),
+    "ten_thousand_walls": (lambda folder: write(folder, {**L_MAZE, "walls": [[0.5, 0.9, 0.5, 0.95]] * 10_000}),
+                           ["'walls'", "10000 walls", str(mazes.MAX_WALLS)]),
+    "over_the_size_limit": (lambda folder: write(folder, {**L_MAZE, "walls": [[0.5, 0.9, 0.5, 0.95]] * 50_000}),
+                            [str(mazes.MAX_FILE_BYTES), "bytes"]),
+}
+
+
+@pytest.mark.parametrize("kind", HOSTILE_FILES)
+def test_a_maze_file_that_could_exhaust_or_block_the_machine_is_refused_in_one_line(tmp_path, kind):
+    """rest.py --env-id F, for F a link to /dev/zero, a FIFO, 100,000 nested brackets, 10,000 walls or a file over
+    MAX_FILE_BYTES: exit status 2 and one line naming the file and why, within a minute and MEMORY_LIMIT."""
+    make, words = HOSTILE_FILES[kind]
+    path = make(tmp_path)
+    done = subprocess.run([sys.executable, os.path.join(ROOT, "rest.py"), "--env-id", path, "--runs-dir",
+                           str(tmp_path / "runs")], capture_output=True, text=True, timeout=60,
+                          preexec_fn=limit_memory)
+    lines = [line for line in done.stderr.splitlines() if line.strip()]
+    assert done.returncode == 2 and len(lines) == 1 and "Traceback" not in done.stderr, done.stderr[-2000:]
+    assert path in lines[0] and all(word in lines[0] for word in words), lines[0]
+
+
+def test_a_maze_at_the_wall_limit_loads_within_a_fixed_memory_budget(tmp_path):
+    """MAX_WALLS walls: load_maze and its reachability check fit in 256 MiB beyond the imports, since the wall
+    checks take (wall, path) pairs in chunks of a fixed size."""
+    walls = [[0.01 + i / 50, 0.505 + j / 100, 0.01 + i / 50, 0.507 + j / 100] for i in range(50) for j in range(50)]
+    path = write(tmp_path, {**L_MAZE, "walls": walls[:mazes.MAX_WALLS]})
+    code = ("import resource, sys, mazes; "
+            "size = int(open('/proc/self/statm').read().split()[0]) * resource.getpagesize() + 2**28; "
+            "resource.setrlimit(resource.RLIMIT_AS, (size, size)); "
+            "print(mazes.reachable_cells(mazes.load_maze(sys.argv[1])).sum())")
+    done = subprocess.run([sys.executable, "-c", code, path], cwd=ROOT, capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0 and done.stdout.split() == ["100"], done.stderr[-2000:]
+
+
+@pytest.mark.parametrize("change, words", [
+    ({"horizon": 10**9}, ["'horizon'", str(mazes.MAX_HORIZON)]),
+    ({"horizon": 10**30}, ["'horizon'", str(mazes.MAX_HORIZON)]),
+    ({"walls": [[0.5, 0.9, 0.5, 0.95]] * (mazes.MAX_WALLS + 1)}, ["'walls'", str(mazes.MAX_WALLS)]),
+    ({"name": "M" * (mazes.MAX_NAME_LENGTH + 1)}, ["'name'", str(mazes.MAX_NAME_LENGTH)]),
+], ids=["horizon_1e9", "horizon_1e30", "walls", "name"])
+def test_a_maze_file_asking_beyond_a_limit_is_refused_naming_the_field(tmp_path, change, words):
+    """A horizon over MAX_HORIZON, more than MAX_WALLS walls, a name over MAX_NAME_LENGTH: one line naming the
+    file, the field and the limit."""
+    path = write(tmp_path, {**L_MAZE, **change})
+    with pytest.raises(ValueError) as refusal:
+        mazes.load_maze(path)
+    message = str(refusal.value)
+    assert "\n" not in message and path in message and all(word in message for word in words), message
+
+
+# ---------------------------------------------------------------- a maze as data, for checkpoints and eval.json
+@pytest.mark.parametrize("name", [*mazes.MAZES, "LMaze"])
+def test_maze_data_round_trips_through_json_to_the_same_maze(tmp_path, name):
+    """maze_from_data(maze_data(m)), through JSON, has m's walls byte for byte, its start, horizon and name; a file
+    maze's data is its file's contents."""
+    maze = mazes.MAZES[name] if name in mazes.MAZES else mazes.load_maze(write(tmp_path, L_MAZE))
+    data = json.loads(json.dumps(mazes.maze_data(maze)))
+    again = mazes.maze_from_data(data, "the checkpoint", allow_builtin=name in mazes.MAZES)
+    assert again.walls.dtype == np.float64 and again.walls.tobytes() == maze.walls.tobytes()
+    assert (again.name, again.start, again.horizon) == (maze.name, maze.start, maze.horizon)
+    if name == "LMaze":
+        assert data == L_MAZE
+        assert mazes.load_maze(write(tmp_path, data, "again.json")).walls.tobytes() == maze.walls.tobytes()
+
+
+def test_maze_from_data_takes_a_built_in_name_only_when_allowed_and_with_exactly_its_data():
+    """A built-in maze's data names it: refused by default (a file never passes for a built-in maze), accepted with
+    allow_builtin as the built-in Maze itself, and refused when its walls, start or horizon differ."""
+    data = mazes.maze_data("DoorMaze")
+    assert mazes.maze_from_data(data, "the checkpoint", allow_builtin=True) is mazes.MAZES["DoorMaze"]
+    with pytest.raises(ValueError, match="^the checkpoint: 'name' must be new"):
+        mazes.maze_from_data(data, "the checkpoint")
+    for change in ({"horizon": 51}, {"start": [0.25, 0.4]}, {"walls": data["walls"][:1]}):
+        with pytest.raises(ValueError, match="^the checkpoint: 'name' DoorMaze is a built-in maze"):
+            mazes.maze_from_data({**data, **change}, "the checkpoint", allow_builtin=True)
+    with pytest.raises(ValueError, match="^the checkpoint: 'horizon' must be a int"):
+        mazes.maze_from_data({**data, "horizon": "50"}, "the checkpoint", allow_builtin=True)

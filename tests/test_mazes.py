@@ -201,6 +201,24 @@ def test_sweep_stops_exactly_at_the_first_wall_clearance(start, angle, length):
         assert nearest <= WALL_MARGIN * np.sqrt(2) * (1 + 1e-6)
 
 
+@pytest.mark.parametrize("maze", MAZES.values(), ids=list(MAZES))
+def test_sweep_in_chunks_of_any_size_changes_no_bit_of_the_physics_or_the_reachable_cells(maze, monkeypatch):
+    """sweep takes the paths SWEEP_PAIRS // walls at a time; a path's contact never depends on the other paths,
+    so the steps and the reachable cells are bit-identical to taking all paths at once."""
+    def run():
+        position, velocity, actions = adversarial_batch(maze)
+        steps = [position, velocity]
+        for action in actions[:6]:
+            position, velocity = step_physics(position, velocity, action, maze.walls)
+            steps += [position, velocity]
+        return [step.tobytes() for step in steps] + [reachable_cells(maze, bins).tobytes() for bins in (10, 25)]
+
+    monkeypatch.setattr(mazes, "SWEEP_PAIRS", 10**12)
+    at_once = run()
+    monkeypatch.setattr(mazes, "SWEEP_PAIRS", 97 * len(maze.walls))
+    assert run() == at_once
+
+
 def test_a_start_on_a_wall_or_a_diagonal_wall_is_rejected():
     """Maze data is validated: starts must keep the clearance, walls must be axis-aligned."""
     with pytest.raises(ValueError, match="start"):
@@ -337,6 +355,24 @@ def test_bad_actions_and_unknown_mazes_raise_clear_errors():
 
 
 # ---------------------------------------------------------------- metrics
+@pytest.mark.parametrize("bins", [10, 50, 200])
+@pytest.mark.parametrize("dtype", [np.float32, np.float64])
+def test_cells_of_truncates_positions_times_bins_in_their_own_dtype_even_on_cell_edges(dtype, bins):
+    """cells_of(p, bins) == min(int(p * bins), bins - 1), p * bins rounded in p's dtype: the same integers as each
+    caller's own binning (float64 in the metrics, float32 training positions), cell edges 0.1, ..., 1.0 included."""
+    edges = np.arange(11) / 10
+    corners = np.stack(np.meshgrid(edges, edges, indexing="ij"), -1).reshape(-1, 2)
+    random = np.random.default_rng(bins).uniform(0, 1, (2000, 2))
+    positions = np.concatenate([corners, np.nextafter(corners, 0), np.nextafter(corners, 1), random]).astype(dtype)
+    positions = np.clip(positions, 0, 1)
+    expected = np.minimum((positions * bins).astype(np.int64), bins - 1)
+    cells = mazes.cells_of(positions, bins)
+    assert cells.dtype == np.int64 and np.array_equal(cells, expected)
+    assert np.array_equal(mazes.cells_of(positions[:12].reshape(4, 3, 2), bins), expected[:12].reshape(4, 3, 2))
+    if dtype == np.float32:  # rounding p * bins in float64 instead would move some edge positions to another cell
+        assert not np.array_equal(cells, np.minimum((positions.astype(np.float64) * bins).astype(np.int64), bins - 1))
+
+
 positions = st.lists(st.tuples(st.floats(0, 1), st.floats(0, 1)), min_size=1, max_size=12)
 skills = st.lists(positions, min_size=1, max_size=6).map(lambda s: [np.array(p) for p in s])
 
