@@ -207,6 +207,31 @@ def maze_data(maze):
             "horizon": int(maze.horizon)}
 
 
+def maze_for_run(path, saved=None):
+    """The maze data a run on the file `path` uses: the file's; or, for a run that has its own (--eval, --resume:
+    `saved`), that one, noting in one line a file that is gone or changed since (it is never used then)."""
+    try:
+        data = maze_data(load_maze(path))
+    except ValueError:
+        if saved is None:
+            raise
+        data = None
+    if saved is not None and data != saved:
+        print(f"note: {path} is not the maze this run was trained on (any more); the run's own maze is used",
+              file=sys.stderr)
+    return saved or data
+
+
+@functools.lru_cache(maxsize=4)
+def cached_maze(text):
+    return maze_from_data(json.loads(text), "the run's maze")
+
+
+def maze_of_data(data):
+    """The Maze of a run's saved maze data (checked as a file's would be, once per process)."""
+    return cached_maze(json.dumps(data))
+
+
 def resolve_maze(maze):
     """A Maze, given itself or its name."""
     if isinstance(maze, Maze):

@@ -42,8 +42,9 @@ from torch.distributions import Categorical, Normal
 
 import gridworld  # noqa: F401  (registers GridWorld2x2-v0 and GridWorld-v0)
 import mazes  # registers DoorMaze-v0, CenterMaze-v0, 4RoomMaze-v0, 9RoomMaze-v0
-from runs import (check_finite, check_values, fail, load_checkpoint, open_run_folder, run_folder, saved_run,
-                  typed_flags, write_atomically, write_checkpoint)
+from runs import (check_finite, check_init_from, check_values, fail, load_checkpoint, open_run_folder,
+                  restore_checkpoint, run_folder, saved_run, typed_flags, unset, write_atomically, write_checkpoint,
+                  write_evaluation)
 
 
 # ----------------------------------------------------------------------------- arguments
@@ -71,11 +72,6 @@ PRESETS = {
         actor_init_std=3.0),
 }
 MAZE_IDS, GRID_IDS = [f"{name}-v0" for name in mazes.MAZES], ["GridWorld2x2-v0"]
-
-
-def unset(default, metavar):
-    """--help for a flag left unset (None) by default: what that default is."""
-    return tyro.conf.arg(metavar=metavar, help_behavior_hint=f"(default: {default})")
 
 
 @dataclass
@@ -135,6 +131,7 @@ class Args:
     eval_rollouts: int = 20  # rollouts per skill for the mutual information (the paper: 20; state coverage uses 1)
     eval_repeats: int = 3  # the metrics are computed this many times per model (the paper: 3)
     bins: int = mazes.DEFAULT_BINS  # cells per side of the metric grid over a maze
+    maze: tyro.conf.Suppress[Optional[dict]] = None  # a maze file's data (resolve_args reads it): the run keeps it
 
 
 for name, value in PRESETS["maze"].items():  # --help: what an unset (None) per-family flag becomes, from PRESETS
@@ -172,7 +169,12 @@ def resolve_args(args):
     if args.algo not in ALGORITHMS:
         fail(f"--algo {args.algo!r} is none of ALGORITHMS: {', '.join(ALGORITHMS)}")
     row = ALGORITHMS[args.algo]
-    label = maze_of(args).name if args.env_id.endswith(".json") else args.env_id  # a maze file is checked now
+    if args.env_id.endswith(".json"):
+        try:
+            args.maze = mazes.maze_for_run(args.env_id, args.maze)
+        except ValueError as error:
+            fail(f"--env-id {error}")
+    label = args.maze["name"] if args.maze else args.env_id
     args.run_name = f"{label}__{args.algo}__{args.seed}" if args.run_name is None else args.run_name
     args.num_skills = row.num_skills or args.num_skills
     if args.init_from and row.num_skills != 1:
@@ -195,11 +197,10 @@ def seed_of(args, what, index=0):
 
 # ----------------------------------------------------------------------------- environments
 def maze_of(args):
-    """A maze run's Maze: a built-in one by its id, or your own from a JSON file (--env-id path/to/maze.json)."""
-    if not args.env_id.endswith(".json"):
-        return mazes.MAZES[args.env_id[:-len("-v0")]]
+    """A maze run's Maze: a built-in one by its id, or your own (--env-id path/to/maze.json) from the data that
+    resolve_args read from the file and the run keeps in its checkpoint and eval.json (mazes.maze_for_run)."""
     try:
-        return mazes.load_maze(args.env_id)
+        return mazes.MAZES[args.env_id[:-len("-v0")]] if args.maze is None else mazes.maze_of_data(args.maze)
     except ValueError as error:
         fail(f"--env-id {error}")
 
@@ -431,8 +432,8 @@ def dads_reward(log_q, z):
 
 
 def fit_network(network, optimizer, obs, next_obs, z, steps):
-    """Fit a learned reward model's network (the RND predictor by Eq. 5, DIAYN's discriminator or DADS's skill
-    dynamics) on the latest on-policy samples, by `steps` full-batch Adam steps."""
+    """Fit a reward model's network (the RND predictor by Eq. 5, DIAYN's discriminator, DADS's skill dynamics) on the
+    latest on-policy samples, by `steps` full-batch Adam steps."""
     network.update_statistics(obs, next_obs)
     for _ in range(steps):
         loss = network.loss(obs, next_obs, z)
@@ -443,9 +444,8 @@ def fit_network(network, optimizer, obs, next_obs, z, steps):
 
 
 class RewardModel:
-    """What an algorithm learns besides its skills, and the per-step reward it gives them: its networks (each with
-    its own Adam optimiser; checkpoints keep both), `reward` on a batch of transitions and `fit` on the latest
-    rollout. A new algorithm is one subclass and one row of ALGORITHMS (docs/adding_an_algorithm.md)."""
+    """What an algorithm learns besides its skills: its networks, each with its Adam optimiser, their reward and their
+    fit. A new algorithm is one subclass and one row of ALGORITHMS (docs/adding_an_algorithm.md)."""
 
     def __init__(self, args, networks):
         self.args, self.networks = args, networks
@@ -721,6 +721,34 @@ def ppo_update(args, skill, optimizer, obs, actions, logprobs, values, advantage
                 approx_kl=approx_kl.item(), clipfrac=float(np.mean(clipfracs)))
 
 
+def ppo_iteration(args, skills, optimizers, rollout, obs, next_obs, rewards, last_obs, last_z, global_step):
+    """PPO on one collected rollout: the time-limit bootstrap, GAE, the update of every network that acted, then its
+    observation normaliser. obs, next_obs: the rollout's flat policy views [T * E, ...]; rewards [T, E] as PPO sees
+    them; last_obs, last_z: the envs' state after the rollout. Returns the update's statistics."""
+    T, E = rewards.shape
+    z, dones = rollout.z.flatten(), rollout.terminated | rollout.truncated
+    # a truncation (time limit) bootstraps from the value of the real final observation
+    bootstrap = (rollout.truncated & ~rollout.terminated).flatten()
+    final_values = torch.zeros(T * E, device=rewards.device)
+    with torch.no_grad():
+        if bootstrap.any():
+            final_values[bootstrap] = values_of(args, skills, next_obs[bootstrap], z[bootstrap])
+        last_value = values_of(args, skills, last_obs, last_z)
+    advantages, returns = compute_gae(rewards + args.gamma * final_values.view(T, E), rollout.values, last_value,
+                                      dones, args.gamma, args.gae_lambda)
+    per_skill = []
+    samples = (rollout.actions.flatten(0, 1), rollout.logprobs.flatten(), rollout.values.flatten(),
+               advantages.flatten(), returns.flatten())
+    for n, mask in groups(args, z):
+        if args.anneal_lr:
+            optimizers[n].param_groups[0]["lr"] = (1.0 - global_step / args.total_timesteps) * args.learning_rate
+        per_skill.append(ppo_update(args, skills[n], optimizers[n], policy_input(args, pick(obs, mask), pick(z, mask)),
+                                    *(pick(t, mask) for t in samples), T * E // args.num_minibatches))
+    for n, mask in groups(args, z):  # only now: the PPO ratio starts at 1 under the rollout's normaliser
+        skills[n].obs_rms.update(policy_input(args, pick(obs, mask), pick(z, mask)))
+    return {key: float(np.mean([s[key] for s in per_skill])) for key in per_skill[0]}
+
+
 def train_iteration(args, training, envs, views, episodes, writer):
     """One PPO iteration (the inner loop of Algorithm 1): collect, reward, advantages, PPO update of every
     network that acted, then the learned reward model on the latest samples."""
@@ -735,30 +763,10 @@ def train_iteration(args, training, envs, views, episodes, writer):
         reward = training.reward_model.reward(obs_model, next_model, z, rollout.env_rewards.flatten())
     scaled = scale_rewards(args, training.skills, reward.view(T, E), dones, rollout.z, episodes) \
         if args.normalize_reward else reward.view(T, E)
-    # a truncation (time limit) bootstraps from the value of the real final observation
-    bootstrap = (rollout.truncated & ~rollout.terminated).flatten()
-    final_values = torch.zeros(T * E, device=training.device)
-    with torch.no_grad():
-        if bootstrap.any():
-            final_values[bootstrap] = values_of(args, training.skills, next_policy[bootstrap], z[bootstrap])
-        next_obs = torch.as_tensor(episodes.obs[:, views.policy], device=training.device)
-        next_value = values_of(args, training.skills, next_obs, episodes.z)
-    advantages, returns = compute_gae(scaled + args.gamma * final_values.view(T, E), rollout.values, next_value,
-                                      dones, args.gamma, args.gae_lambda)
     t2 = time.time()
-    per_skill = []
-    samples = (rollout.actions.flatten(0, 1), rollout.logprobs.flatten(), rollout.values.flatten(),
-               advantages.flatten(), returns.flatten())
-    for n, mask in groups(args, z):
-        optimizer = training.skill_optimizers[n]
-        if args.anneal_lr:
-            optimizer.param_groups[0]["lr"] = (1.0 - training.global_step / args.total_timesteps) * args.learning_rate
-        per_skill.append(ppo_update(args, training.skills[n], optimizer,
-                                    policy_input(args, pick(obs_policy, mask), pick(z, mask)),
-                                    *(pick(t, mask) for t in samples), T * E // args.num_minibatches))
-    stats = {key: float(np.mean([s[key] for s in per_skill])) for key in per_skill[0]}
-    for n, mask in groups(args, z):  # only now: the PPO ratio starts at 1 under the rollout's normaliser
-        training.skills[n].obs_rms.update(policy_input(args, pick(obs_policy, mask), pick(z, mask)))
+    stats = ppo_iteration(args, training.skills, training.skill_optimizers, rollout, obs_policy, next_policy, scaled,
+                          torch.as_tensor(episodes.obs[:, views.policy], device=training.device), episodes.z,
+                          training.global_step)
     t3 = time.time()
     model_loss = training.reward_model.fit(obs_model, next_model, z, dones)
     if model_loss is not None:
@@ -816,7 +824,7 @@ def new_training_state(args, views, action_space, device):
 def record_visitation(args, training, positions, z):
     """Count each skill's training positions on a fine grid (mazes): Figure 1a, beside the converged skills' 1b."""
     if env_family(args.env_id) == "maze":
-        cells = np.minimum((positions.cpu().numpy() * VISITATION_BINS).astype(np.int64), VISITATION_BINS - 1)
+        cells = mazes.cells_of(positions.cpu().numpy(), VISITATION_BINS)
         np.add.at(training.visitation, (z.cpu().numpy(), cells[:, 0], cells[:, 1]), 1)
 
 
@@ -924,7 +932,6 @@ def evaluate(args, training, views, run_dir, writer=None, overrides=None):
     row = algorithm(args)
     result = dict(algo=args.algo, skill_nets="shared" if row.shared else "independent", schedule=row.schedule,
                   round=training.round, env_steps=training.global_step)
-    name = row.label
     if family == "gridworld":
         trajectories, _ = rollout_skills(args, training, views, 1, generator, greedy=True)
         paths = [t[0].argmax(-1).tolist() for t in trajectories]
@@ -942,7 +949,7 @@ def evaluate(args, training, views, run_dir, writer=None, overrides=None):
             result.update({key: float(np.mean(values)), f"{key}_std": float(np.std(values)), f"{key}_repeats": values})
         write_atomically(os.path.join(run_dir, "training_visitation.npy"), lambda f: np.save(f, training.visitation))
         ax = mazes.plot_skills(maze, [[r[:, :2] for r in t] for t in trajectories],
-                               title=f"{name} on {args.env_id}: SC {result['state_coverage']:.2f}, "
+                               title=f"{row.label} on {args.env_id}: SC {result['state_coverage']:.2f}, "
                                      f"MI {result['mutual_information']:.2f}")
         write_atomically(os.path.join(run_dir, "skills.png"),
                          lambda f: ax.figure.savefig(f, format="png", dpi=150, bbox_inches="tight"))
@@ -965,21 +972,17 @@ def evaluate(args, training, views, run_dir, writer=None, overrides=None):
             for r in rollouts:
                 ax.plot(*((r[:, 0],) if planar else r[:, :2].T), color=f"C{i % 10}", lw=1)
         ax.set(xlabel="time step" if planar else "x position", ylabel="x position" if planar else "y position")
-        ax.set_title(f"{name} on {args.env_id}: x coverage {result['x_coverage']} cells")
+        ax.set_title(f"{row.label} on {args.env_id}: x coverage {result['x_coverage']} cells")
         write_atomically(os.path.join(run_dir, "x_position.png"),
                          lambda f: ax.figure.savefig(f, format="png", dpi=100, bbox_inches="tight"))
         if args.capture_video:
             record_videos(args, training, views, os.path.join(run_dir, "videos"))
+    if args.maze:
+        result["maze"] = args.maze
     if overrides:
         result["evaluation_overrides"] = overrides
-    text = json.dumps(result, indent=2, allow_nan=False).encode()  # NaN would not even be valid JSON
-    write_atomically(os.path.join(run_dir, "eval.json"), lambda f: f.write(text))
-    if writer is not None:  # training's evaluations, one JSON line each in eval_history.jsonl: metrics against steps
-        path = os.path.join(run_dir, "eval_history.jsonl")
-        lines = [line for line in (open(path).read().splitlines() if os.path.exists(path) else [])
-                 if json.loads(line)["env_steps"] < result["env_steps"]]  # a resumed run evaluates its steps again
-        lines.append(json.dumps(result, allow_nan=False))
-        write_atomically(path, lambda f: f.write("".join(line + "\n" for line in lines).encode()))
+    write_evaluation(run_dir, result, history=writer is not None)  # training's evaluations: eval_history.jsonl too
+    if writer is not None:
         for key in ("state_coverage", "mutual_information", "x_coverage", "xy_coverage"):
             if key in result:
                 writer.add_scalar(f"eval/{key}", result[key], training.global_step)
@@ -988,42 +991,46 @@ def evaluate(args, training, views, run_dir, writer=None, overrides=None):
 
 
 @torch.no_grad()
+def skill_episode(args, training, views, env, skill, generator, record):
+    """One episode of `skill` in one env (so that every step is this skill's), from the skill's video seed, its
+    noise drawn from `generator`: the list of record(env) after the reset and after every step."""
+    obs, _ = env.reset(seed=seed_of(args, "video", skill))
+    seen, done, z = [record(env)], False, torch.full((1,), skill, device=training.device)
+    while not done:
+        obs_t = torch.as_tensor(views.encode(obs[None])[:, views.policy], device=training.device)
+        obs, _, terminated, truncated, _ = env.step(act(args, training.skills, obs_t, z, generator)[3][0])
+        seen.append(record(env))
+        done = terminated or truncated
+    return seen
+
+
 def record_videos(args, training, views, folder):
     """One episode of every skill, rendered off-screen, as videos/skill_<i>.mp4, with its own seeded generator."""
     import imageio
     generator = torch.Generator().manual_seed(seed_of(args, "video actions"))
     env = gym.make(args.env_id, render_mode="rgb_array", **{POSITIONS: False})
     os.makedirs(folder, exist_ok=True)
-    for i in range(args.num_skills):
-        obs, _ = env.reset(seed=seed_of(args, "video", i))
+
+    def frame(env):
         try:
-            frames = [env.render()]
+            return env.render()
         except Exception as error:  # no GL backend: say which setting to change, not GL's traceback
             fail(f"--capture-video could not render {args.env_id} with MUJOCO_GL="
                  f"{os.environ.get('MUJOCO_GL', '')!r} ({type(error).__name__}: {error}); "
                  "use MUJOCO_GL=egl (libegl1) or MUJOCO_GL=osmesa (libosmesa6)")
-        done, z = False, torch.full((1,), i, device=training.device)
-        while not done:  # one env, so that every frame is this skill's
-            obs_t = torch.as_tensor(views.encode(obs[None])[:, views.policy], device=training.device)
-            obs, _, terminated, truncated, _ = env.step(act(args, training.skills, obs_t, z, generator)[3][0])
-            frames.append(env.render())
-            done = terminated or truncated
-        imageio.mimwrite(os.path.join(folder, f"skill_{i}.mp4"), frames, fps=env.metadata["render_fps"],
-                         macro_block_size=1)
+    for i in range(args.num_skills):
+        imageio.mimwrite(os.path.join(folder, f"skill_{i}.mp4"),
+                         skill_episode(args, training, views, env, i, generator, frame),
+                         fps=env.metadata["render_fps"], macro_block_size=1)
     env.close()
 
 
 # ----------------------------------------------------------------------------- checkpoints (run folders: runs.py)
 def save_checkpoint(args, training, run_dir):
-    """All networks, normalisers, optimisers and random states, as tensors and plain data only (runs.py)."""
-    numpy_state = np.random.get_state()
-    write_checkpoint(run_dir, dict(
-        args=dataclasses.asdict(args), modules=[m.state_dict() for m in training.skills + training.reward_model.networks],
-        optimizers=[o.state_dict() for o in training.skill_optimizers + training.reward_model.optimizers],
-        progress={key: torch.from_numpy(training.visitation) if key == "visitation" else getattr(training, key)
-                  for key in PROGRESS},
-        rng=dict(torch=torch.get_rng_state(), python=random.getstate(),  # numpy's: its MT19937 keys as a tensor
-                 numpy=[numpy_state[0], torch.from_numpy(numpy_state[1].astype(np.int64)), *numpy_state[2:]])))
+    """All networks, normalisers, optimisers, progress and random states (runs.write_checkpoint)."""
+    write_checkpoint(run_dir, dataclasses.asdict(args), training.skills + training.reward_model.networks,
+                     training.skill_optimizers + training.reward_model.optimizers,
+                     {key: getattr(training, key) for key in PROGRESS})
 
 
 def setup(args, num_envs, device, payload=None, run_dir=None, resume=False):
@@ -1032,28 +1039,9 @@ def setup(args, num_envs, device, payload=None, run_dir=None, resume=False):
     envs = make_envs(args, num_envs)
     views = Views(args.env_id, envs.single_observation_space)
     training = new_training_state(args, views, envs.single_action_space, device)
-    if payload is None:
-        return envs, views, training
-    modules = training.skills + training.reward_model.networks
-    optimizers = training.skill_optimizers + training.reward_model.optimizers
-    try:
-        if len(payload["modules"]) != len(modules) or len(payload["optimizers"]) not in (0, len(optimizers)):
-            raise ValueError("its number of networks does not match its arguments")
-        for part, saved in zip(modules + optimizers, payload["modules"] + payload["optimizers"]):
-            part.load_state_dict(saved)
-        if resume:  # only a resumed run takes over the saved random states; load_run leaves the caller's alone
-            name, keys, *rest = payload["rng"]["numpy"]
-            torch.set_rng_state(payload["rng"]["torch"])
-            np.random.set_state((name, keys.numpy().astype(np.uint32), *rest))
-            random.setstate(payload["rng"]["python"])
-        visitation = payload["progress"]["visitation"].numpy().copy()
-        if visitation.shape != training.visitation.shape:
-            raise ValueError(f"its visitation counts are {tuple(visitation.shape)}")
-    except (ValueError, RuntimeError, KeyError, TypeError, AttributeError) as error:
-        fail(f"the checkpoint in {run_dir!r} does not fit the networks of its own arguments "
-             f"({str(error).splitlines()[0]})")
-    for key in PROGRESS:
-        setattr(training, key, visitation if key == "visitation" else payload["progress"][key])
+    if payload is not None:
+        restore_checkpoint(run_dir, payload, training, training.skills + training.reward_model.networks,
+                           training.skill_optimizers + training.reward_model.optimizers, PROGRESS, resume)
     return envs, views, training
 
 
@@ -1064,15 +1052,6 @@ def load_run(run_dir, device="cpu"):
     envs, views, training = setup(args, 1, torch.device(device), payload, run_dir)
     envs.close()
     return args, training, views
-
-
-def check_init_from(args):
-    """Refuse, before the run folder is made, an --init-from run whose skill --init-skill cannot start this run."""
-    saved = load_checkpoint(args.init_from, Args, PROGRESS)[0]
-    if saved.env_id != args.env_id or args.init_skill >= saved.num_skills or saved.hidden != args.hidden:
-        fail(f"--init-from {args.init_from} is a {saved.env_id} run of {saved.num_skills} skills, --hidden "
-             f"{saved.hidden}: --env-id {args.env_id} --init-skill {args.init_skill} --hidden {args.hidden} "
-             "does not fit it")
 
 
 def init_from_skill(args, training):
@@ -1104,7 +1083,7 @@ def main(args, given=None):
     args = resolve_args(args)
     run_dir = args.eval or args.resume or run_folder(args.runs_dir, args.run_name)
     if args.init_from and payload is None:
-        check_init_from(args)
+        check_init_from(args, load_checkpoint(args.init_from, Args, PROGRESS)[0])
     lock = open_run_folder(run_dir, new_run=payload is None, overwrite=args.overwrite)
     try:
         device = torch.device("cuda" if args.cuda and torch.cuda.is_available() else "cpu")

@@ -5,12 +5,21 @@ and of --resume / --eval given values they would ignore. rest.py imports this; n
 import dataclasses
 import errno
 import fcntl
+import json
 import math
 import os
+import random
 import shutil
 import sys
 
+import numpy as np
 import torch
+import tyro
+
+
+def unset(default, metavar):
+    """--help for a flag left unset (None) by default: what that default is."""
+    return tyro.conf.arg(metavar=metavar, help_behavior_hint=f"(default: {default})")
 
 
 def fail(message):
@@ -61,6 +70,15 @@ def check_values(args, fixed=()):
              f"PPO iteration: {(args.num_skills + 1) * batch}")
 
 
+def check_init_from(args, saved):
+    """Refuse, before the run folder is made, an --init-from run (its Args: saved) whose skill --init-skill cannot
+    start this run."""
+    if saved.env_id != args.env_id or args.init_skill >= saved.num_skills or saved.hidden != args.hidden:
+        fail(f"--init-from {args.init_from} is a {saved.env_id} run of {saved.num_skills} skills, --hidden "
+             f"{saved.hidden}: --env-id {args.env_id} --init-skill {args.init_skill} --hidden {args.hidden} "
+             "does not fit it")
+
+
 def check_finite(stats, trained, where, run_dir):
     """Stop at a non-finite loss, or parameter of a network that just trained, before it acts again or reaches a
     checkpoint: the last good checkpoint is kept."""
@@ -87,10 +105,55 @@ def write_atomically(path, write):
              "the run folder keeps its previous files")
 
 
-def write_checkpoint(run_dir, payload):
-    """run_dir/checkpoint.pt, atomically. The payload holds tensors and plain data only (numbers, strings, lists,
-    tuples, dicts), so that load_checkpoint can read it without unpickling any object: a file never runs code."""
+def write_checkpoint(run_dir, args, modules, optimizers, progress):
+    """run_dir/checkpoint.pt, atomically: the arguments as a dict, the modules' and optimisers' state, the progress
+    and the random states of torch, numpy and Python, as tensors and plain data only (numbers, strings, lists,
+    tuples, dicts), so that load_checkpoint reads it without unpickling any object: a file never runs code."""
+    numpy_state = np.random.get_state()  # its MT19937 keys as a tensor
+    payload = dict(args=args, modules=[m.state_dict() for m in modules], optimizers=[o.state_dict() for o in optimizers],
+                   progress={key: torch.from_numpy(v) if isinstance(v, np.ndarray) else v for key, v in progress.items()},
+                   rng=dict(torch=torch.get_rng_state(), python=random.getstate(), numpy=[
+                       numpy_state[0], torch.from_numpy(numpy_state[1].astype(np.int64)), *numpy_state[2:]]))
     write_atomically(os.path.join(run_dir, "checkpoint.pt"), lambda f: torch.save(payload, f))
+
+
+def restore_checkpoint(run_dir, payload, training, modules, optimizers, progress, resume):
+    """Load a checkpoint's modules and optimisers (none in an evaluation-only checkpoint), set training's progress
+    fields and, to resume, the random states; one line naming the problem where the file does not fit."""
+    try:
+        if len(payload["modules"]) != len(modules) or len(payload["optimizers"]) not in (0, len(optimizers)):
+            raise ValueError("its number of networks does not match its arguments")
+        for part, saved in zip(modules + optimizers, payload["modules"] + payload["optimizers"]):
+            part.load_state_dict(saved)
+        values = {key: payload["progress"][key] for key in progress}
+        for key, value in values.items():
+            if isinstance(getattr(training, key), np.ndarray):
+                values[key] = value.numpy().copy()
+                if values[key].shape != getattr(training, key).shape:
+                    raise ValueError(f"its {key} is {tuple(values[key].shape)}")
+        if resume:  # only a resumed run takes over the saved random states; load_run leaves the caller's alone
+            name, keys, *rest = payload["rng"]["numpy"]
+            torch.set_rng_state(payload["rng"]["torch"])
+            np.random.set_state((name, keys.numpy().astype(np.uint32), *rest))
+            random.setstate(payload["rng"]["python"])
+    except (ValueError, RuntimeError, KeyError, TypeError, AttributeError) as error:
+        fail(f"the checkpoint in {run_dir!r} does not fit the networks of its own arguments "
+             f"({str(error).splitlines()[0]})")
+    for key, value in values.items():
+        setattr(training, key, value)
+
+
+def write_evaluation(run_dir, result, history):
+    """eval.json; with history (training's evaluations), also one JSON line in eval_history.jsonl: the metrics
+    against env steps, where a resumed run's evaluation of the same steps replaces the earlier one."""
+    text = json.dumps(result, indent=2, allow_nan=False).encode()  # NaN would not even be valid JSON
+    write_atomically(os.path.join(run_dir, "eval.json"), lambda f: f.write(text))
+    if history:
+        path = os.path.join(run_dir, "eval_history.jsonl")
+        lines = [line for line in (open(path).read().splitlines() if os.path.exists(path) else [])
+                 if json.loads(line)["env_steps"] < result["env_steps"]]
+        lines.append(json.dumps(result, allow_nan=False))
+        write_atomically(path, lambda f: f.write("".join(line + "\n" for line in lines).encode()))
 
 
 def run_folder(runs_dir, run_name):

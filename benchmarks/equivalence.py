@@ -71,8 +71,9 @@ def train(folder, flags, work):
     runs, out = os.path.join(work, "runs"), os.path.join(work, "modules.pt")
     command = [sys.executable, "-c", CHILD, folder, out, *shlex.split(flags), "--runs-dir", runs,
                "--run-name", "run", "--eval-every-rounds", "1000000"]
-    if subprocess.run(command, stdout=subprocess.DEVNULL, env={**os.environ, "PYTHONHASHSEED": "0"}).returncode:
-        sys.exit(f"equivalence.py: error: the run {flags!r} of {folder} failed (its error is above)")
+    ran = subprocess.run(command, capture_output=True, text=True, env={**os.environ, "PYTHONHASHSEED": "0"})
+    if ran.returncode:
+        sys.exit(f"{ran.stderr[-2000:]}\nequivalence.py: error: the run {flags!r} of {folder} failed (above)")
     with open(os.path.join(runs, "run", "eval.json")) as f:
         evaluation = json.load(f)
     return torch.load(out, weights_only=True), {key: evaluation[key] for key in METRICS if key in evaluation}

@@ -123,3 +123,28 @@ def test_a_full_disk_stops_with_one_line_removes_the_partial_file_and_keeps_the_
         assert payload["progress"]["global_step"] < 600  # a whole checkpoint of an earlier state
     finally:
         subprocess.run(["umount", str(disk)])
+
+
+def test_a_run_on_a_maze_file_keeps_its_maze_when_the_file_is_edited_or_gone(tmp_path):
+    """The maze's data is saved with the run: --eval from another folder, after the file's walls changed or the
+    file went, evaluates the run's own maze (the same eval.json), with one line saying the file is not used."""
+    maze = tmp_path / "mine.json"
+    data = {"name": "Mine", "walls": [[0.5, 0.0, 0.5, 0.45], [0.5, 0.55, 0.5, 1.0]], "start": [0.25, 0.5],
+            "horizon": 50}
+    maze.write_text(json.dumps(data))
+    run = run_cli("--env-id", "mine.json", *TINY, "--runs-dir", "runs", "--run-name", "run", cwd=tmp_path)
+    assert run.returncode == 0, run.stderr
+    folder = tmp_path / "runs" / "run"
+    trained = json.loads((folder / "eval.json").read_text())
+    assert trained["maze"] == data
+    maze.write_text(json.dumps({**data, "walls": [[0.3, 0.0, 0.3, 0.9]]}))
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    for edit in ("changed", "gone"):
+        if edit == "gone":
+            maze.unlink()
+        again = run_cli("--eval", str(folder), cwd=tmp_path if edit == "changed" else elsewhere)
+        assert again.returncode == 0, again.stderr
+        assert [line for line in again.stderr.splitlines() if line.startswith("note:")] == [
+            "note: mine.json is not the maze this run was trained on (any more); the run's own maze is used"]
+        assert json.loads((folder / "eval.json").read_text()) == trained
