@@ -52,8 +52,8 @@ WRONG_ANSWERS = {
         ("# Check: exercise 1a", "max(np.abs(path[:, 0]).max()", "max(np.abs(path[:, 1]).max()"),  # torso height
         ("# Check: exercise 1b", "path[-1, 0]", "path[-2, 0]"),  # one step before the end
         ("# Check: exercise 1c", "my_policy_inputs = reloaded.skills[0].actor[0].in_features",
-         "my_policy_inputs = reloaded.models[0].predictor[0].in_features"),  # the RND's inputs
-        ("# Check: exercise 1d", "my_rnd_inputs = reloaded.models[0].predictor[0].in_features",
+         "my_policy_inputs = reloaded.reward_model.networks[0].predictor[0].in_features"),  # the RND's inputs
+        ("# Check: exercise 1d", "my_rnd_inputs = reloaded.reward_model.networks[0].predictor[0].in_features",
          "my_rnd_inputs = reloaded.skills[0].actor[0].in_features"),  # the policy's inputs
     ],
 }
