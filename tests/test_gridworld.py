@@ -406,7 +406,7 @@ def test_check_paths_accepts_the_papers_first_rollouts():
 
 
 # ---------------------------------------------------------------------------------------------------
-# Bounds (issue 18): a bad value fails at once, naming its flag, its value and the valid range
+# Bounds: a bad value fails at once, naming its flag, its value and the valid range
 # ---------------------------------------------------------------------------------------------------
 STAYS_41 = ",".join(["0"] * 41)  # a legal 40-move first rollout of any grid: stay at 0 throughout
 OUT_OF_BOUNDS = {  # id: (argv, flag, value, valid range), as the one stderr line must show them
@@ -457,7 +457,7 @@ ISSUE_18 = ["alpha nan", "alpha inf", "rnd-error nan", "rnd-error inf", "huge gr
 
 @pytest.mark.parametrize("case", ISSUE_18)
 def test_issue_18_inputs_from_the_shell_exit_2_with_one_line_and_no_traceback(case):
-    """Issue 18 as a user types it: no IndexError or MemoryError, one stderr line naming the flag, exit status 2."""
+    """As a user types it: no IndexError or MemoryError, one stderr line naming the flag, exit status 2."""
     argv, flag, value, _ = OUT_OF_BOUNDS[case]
     completed = subprocess.run([sys.executable, str(SCRIPT), *argv], capture_output=True, text=True, timeout=30)
     assert completed.returncode == 2 and completed.stdout == ""

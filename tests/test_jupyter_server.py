@@ -1,4 +1,4 @@
-"""`make notebooks` serves the classroom notebooks with JupyterLab (issue 13): the server the project installs starts
+"""`make notebooks` serves the classroom notebooks with JupyterLab: the server the project installs starts
 headless on localhost, its REST API lists the three notebooks, and the JupyterLab page is served. The test starts and
 stops the server itself, on a free loopback port with a token, and never opens a browser."""
 

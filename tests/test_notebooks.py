@@ -1,4 +1,4 @@
-"""The classroom notebooks (issues 7 and 13): student versions with exercises to do, and their worked solutions.
+"""The classroom notebooks: student versions with exercises to do, and their worked solutions.
 
 notebooks/*.ipynb are the student versions: each exercise's answer cell (first line `# Answer: exercise ...`) holds
 placeholders, and each part of it has a check cell (first line `# Check: exercise 1a`, ...) that fails with a hint
@@ -121,7 +121,7 @@ def test_notebook_kernel_runs_this_python():
 
 
 def test_every_notebook_has_its_solution_and_wrong_answers_to_catch():
-    """Issue 13: notebooks/ and notebooks/solutions/ hold the same notebooks, and each has wrong answers tested."""
+    """notebooks/ and notebooks/solutions/ hold the same notebooks, and each has wrong answers tested."""
     assert NOTEBOOKS, "no notebook found"
     assert [path.name for path in NOTEBOOKS] == sorted(path.name for path in SOLUTIONS.glob("*.ipynb"))
     assert sorted(WRONG_ANSWERS) == [path.name for path in NOTEBOOKS]
@@ -129,7 +129,7 @@ def test_every_notebook_has_its_solution_and_wrong_answers_to_catch():
 
 @pytest.mark.parametrize("path", NOTEBOOKS, ids=lambda path: path.name)
 def test_student_notebook_is_its_solution_but_for_the_answers(path):
-    """Issue 13: the student notebook is the solution with placeholders in the answer cells; each exercise has an
+    """the student notebook is the solution with placeholders in the answer cells; each exercise has an
     answer cell and after it at least one check cell, and the checks are the same in both."""
     student, solution = nbformat.read(path, as_version=4), nbformat.read(SOLUTIONS / path.name, as_version=4)
     assert [(cell.cell_type, first_line(cell)) for cell in student.cells] == \
@@ -150,7 +150,7 @@ def test_student_notebook_is_its_solution_but_for_the_answers(path):
 
 @pytest.mark.parametrize("path", NOTEBOOKS, ids=lambda path: path.name)
 def test_solution_runs_top_to_bottom_at_the_small_budget_and_its_checks_pass(path, monkeypatch):
-    """Issue 7 and 13: each solution runs top to bottom in a fresh kernel, cwd notebooks/solutions/, with
+    """each solution runs top to bottom in a fresh kernel, cwd notebooks/solutions/, with
     REST_NOTEBOOK_BUDGET=small, and every check cell prints that the answer is correct."""
     monkeypatch.setenv("REST_NOTEBOOK_BUDGET", "small")  # the kernel inherits this process's environment
     notebook, _ = solution_run(path.name)
@@ -162,7 +162,7 @@ def test_solution_runs_top_to_bottom_at_the_small_budget_and_its_checks_pass(pat
 
 @pytest.mark.parametrize("path", NOTEBOOKS, ids=lambda path: path.name)
 def test_wrong_answers_fail_their_check_cell(path, monkeypatch):
-    """Issue 13: a wrong answer put in the solution's answer cell makes its check cell raise an AssertionError."""
+    """a wrong answer put in the solution's answer cell makes its check cell raise an AssertionError."""
     monkeypatch.setenv("REST_NOTEBOOK_BUDGET", "small")
     _, wrong_runs = solution_run(path.name)
     for marker, check, answer in wrong_runs:
@@ -172,7 +172,7 @@ def test_wrong_answers_fail_their_check_cell(path, monkeypatch):
 
 @pytest.mark.parametrize("path", NOTEBOOKS, ids=lambda path: path.name)
 def test_student_notebook_fails_exactly_at_its_check_cells(path, monkeypatch):
-    """Issue 13: the student notebook as shipped, run top to bottom at the small budget with errors allowed, cwd
+    """the student notebook as shipped, run top to bottom at the small budget with errors allowed, cwd
     notebooks/, raises an AssertionError in every exercise check cell and nowhere else: no exercise is run-this-cell."""
     monkeypatch.setenv("REST_NOTEBOOK_BUDGET", "small")
     notebook = execute(nbformat.read(path, as_version=4), path.parent, allow_errors=True)
@@ -184,7 +184,7 @@ def test_student_notebook_fails_exactly_at_its_check_cells(path, monkeypatch):
 
 @pytest.mark.parametrize("path", NOTEBOOKS, ids=lambda path: path.name)
 def test_committed_solution_keeps_the_outputs_of_one_full_budget_run(path):
-    """Issue 7: the committed solution was run top to bottom at the full budget and stores its figures and text,
+    """the committed solution was run top to bottom at the full budget and stores its figures and text,
     without timings and without paths of the machine it ran on."""
     notebook = nbformat.read(SOLUTIONS / path.name, as_version=4)
     cells = code_cells(notebook)
@@ -205,7 +205,7 @@ def test_committed_solution_keeps_the_outputs_of_one_full_budget_run(path):
 
 @pytest.mark.parametrize("path", NOTEBOOKS, ids=lambda path: path.name)
 def test_committed_student_notebook_keeps_the_solution_outputs_but_for_the_exercises(path):
-    """Issue 13: the committed student notebook stores the solution's outputs, except in the answer and check cells,
+    """the committed student notebook stores the solution's outputs, except in the answer and check cells,
     which store none (they would give the answers away)."""
     student, solution = nbformat.read(path, as_version=4), nbformat.read(SOLUTIONS / path.name, as_version=4)
     for mine, theirs in zip(code_cells(student), code_cells(solution)):
@@ -262,7 +262,7 @@ def printed(number, outputs):
 
 @pytest.mark.parametrize("path", NOTEBOOKS, ids=lambda path: path.name)
 def test_committed_solution_text_gives_only_numbers_its_outputs_print(path):
-    """Issue 7: every number in the prose that reads the committed run ("What the cell shows", "What to look at",
+    """every number in the prose that reads the committed run ("What the cell shows", "What to look at",
     "What the committed run shows") is printed by the notebook's outputs, so the text cannot drift from the run."""
     notebook = nbformat.read(SOLUTIONS / path.name, as_version=4)
     output_text = "\n".join(texts(notebook))
@@ -290,7 +290,7 @@ def test_committed_solution_text_gives_only_numbers_its_outputs_print(path):
 
 @pytest.mark.parametrize("path", NOTEBOOKS, ids=lambda path: path.name)
 def test_committed_solution_text_gives_the_full_budget_time_its_last_cell_prints(path):
-    """Issue 7: the run time the text gives for the full budget ("... s at the full budget") is the one the committed
+    """the run time the text gives for the full budget ("... s at the full budget") is the one the committed
     run printed ("notebook ran in ... s at REST_NOTEBOOK_BUDGET=full")."""
     notebook = nbformat.read(SOLUTIONS / path.name, as_version=4)
     ran_in = re.findall(r"notebook ran in ([\d.]+ s) at REST_NOTEBOOK_BUDGET=full", "\n".join(texts(notebook)))

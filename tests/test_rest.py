@@ -241,7 +241,7 @@ def read_history(args):
 
 
 def test_eval_history_keeps_every_evaluation_in_order_the_last_is_eval_json(tmp_path):
-    """Issue 16: coverage against env steps; one line per evaluation of training, the last one eval.json's."""
+    """coverage against env steps; one line per evaluation of training, the last one eval.json's."""
     args = small_args(tmp_path)
     result = rest.main(args)
     history = read_history(args)

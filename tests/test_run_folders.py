@@ -1,4 +1,4 @@
-"""Tests of issue 18: bad values and sizes are refused before anything runs, a diverging run stops
+"""Bad values and sizes are refused before anything runs, a diverging run stops
 with its last good checkpoint, and run folders are locked, named safely, written atomically and
 read back with one clear line for anything wrong."""
 
@@ -120,7 +120,7 @@ def assert_names_the_value(line, words, bounds):
 @pytest.mark.parametrize("argv, words, bounds", REFUSED, ids=[" ".join(argv) for argv, _, _ in REFUSED])
 def test_bad_values_and_huge_sizes_are_refused_with_one_line_before_anything_runs(tmp_path, capsys, monkeypatch, argv,
                                                                                  words, bounds):
-    """Issue 18, values: a non-finite, out-of-range or far too large value exits 2 with one line naming it (and
+    """Values: a non-finite, out-of-range or far too large value exits 2 with one line naming it (and
     the range of a single value), before any run folder is opened (a size that got through would allocate or
     train for minutes instead). In this process (tests/cli.py); the next test runs some as the command itself."""
     line = refused_in_process(capsys, monkeypatch, *argv, "--runs-dir", str(tmp_path / "runs"))
@@ -141,7 +141,7 @@ def test_the_command_itself_refuses_them_with_one_line_and_no_traceback(tmp_path
 
 
 def test_largest_numpy_seed_is_accepted():
-    """Issue 18, values: --seed 2**32 - 1, the last seed numpy takes, is accepted (2**32 is refused above)."""
+    """Values: --seed 2**32 - 1, the last seed numpy takes, is accepted (2**32 is refused above)."""
     assert rest.resolve_args(rest.Args(seed=2**32 - 1)).seed == 2**32 - 1
 
 
@@ -159,7 +159,7 @@ def assert_last_good_state(folder, round, skill):
 
 def test_non_finite_loss_stops_training_with_one_line_and_keeps_the_last_good_checkpoint(tmp_path, monkeypatch,
                                                                                           capsys):
-    """Issue 18, values: a loss that becomes NaN (here in round 1's first block) stops the run with one line
+    """Values: a loss that becomes NaN (here in round 1's first block) stops the run with one line
     naming it, exit 2; the checkpoint of the end of round 0 and its eval.json stay as they were."""
     original, calls = rest.ppo_update, []
 
@@ -179,7 +179,7 @@ def test_non_finite_loss_stops_training_with_one_line_and_keeps_the_last_good_ch
 @pytest.mark.parametrize("poisoned_iteration", [4, 3], ids=["last-iteration-of-a-block", "mid-block"])
 def test_non_finite_parameter_stops_training_with_one_line_and_keeps_the_last_good_checkpoint(
         tmp_path, monkeypatch, capsys, poisoned_iteration):
-    """Issue 18, values: a parameter of skill 1 that becomes NaN in its block (after the block's last PPO
+    """Values: a parameter of skill 1 that becomes NaN in its block (after the block's last PPO
     iteration, or after its first, so that the next rollout acts with it) stops the run with one line, exit 2;
     the checkpoint of the end of skill 0's block stays, with finite parameters."""
     original, calls = rest.train_iteration, []
@@ -202,7 +202,7 @@ def test_non_finite_parameter_stops_training_with_one_line_and_keeps_the_last_go
 @pytest.mark.parametrize("kept", [("checkpoint.pt", "eval.json"), ("checkpoint.pt",), ("eval.json",)],
                          ids=["checkpoint-and-eval", "checkpoint", "eval"])
 def test_new_run_in_a_folder_holding_a_run_is_refused_with_one_line_and_changes_nothing(tmp_path, capsys, trained, kept):
-    """Issue 18, run folders: a new run in a folder holding checkpoint.pt or eval.json is refused with one line
+    """Run folders: a new run in a folder holding checkpoint.pt or eval.json is refused with one line
     pointing to --resume, --run-name and --overwrite, and the old run's files stay as they were."""
     folder = copy_of(trained, tmp_path)
     for name in {"checkpoint.pt", "eval.json"} - set(kept):
@@ -215,7 +215,7 @@ def test_new_run_in_a_folder_holding_a_run_is_refused_with_one_line_and_changes_
 
 
 def test_refused_new_run_leaves_its_folder_unlocked(tmp_path, capsys, trained):
-    """Issue 18, run folders: the lock belongs to a rest.py at work in the folder; after a refused new run, the
+    """Run folders: the lock belongs to a rest.py at work in the folder; after a refused new run, the
     same process (a notebook calling rest.main) can --eval the folder, not told it is in use."""
     folder = copy_of(trained, tmp_path)
     refused(capsys, rest.main, small_args(tmp_path, seed=2))
@@ -223,7 +223,7 @@ def test_refused_new_run_leaves_its_folder_unlocked(tmp_path, capsys, trained):
 
 
 def test_overwrite_deletes_the_old_run_and_trains_anew(tmp_path, trained):
-    """Issue 18, run folders: --overwrite in a folder holding a run deletes its files and trains a new run,
+    """Run folders: --overwrite in a folder holding a run deletes its files and trains a new run,
     whose eval.json replaces the old one."""
     folder = copy_of(trained, tmp_path)
     (folder / "notes.txt").write_text("of the old run")
@@ -239,7 +239,7 @@ def test_overwrite_deletes_the_old_run_and_trains_anew(tmp_path, trained):
 
 
 def test_second_process_on_a_run_folder_is_refused_at_once_and_the_lock_goes_with_the_first(tmp_path):
-    """Issue 18, run folders: while one rest.py trains in a folder, a second one on it exits 2 at once with one
+    """Run folders: while one rest.py trains in a folder, a second one on it exits 2 at once with one
     line saying it is in use; once the first is killed (SIGKILL), the folder can be used again (--eval of it)."""
     flags = ["--runs-dir", str(tmp_path / "runs"), "--run-name", "run", "--eval-every-rounds", "1000", *ENDLESS]
     folder = tmp_path / "runs" / "run"
@@ -260,7 +260,7 @@ def test_second_process_on_a_run_folder_is_refused_at_once_and_the_lock_goes_wit
 
 @pytest.mark.parametrize("name", ["", "..", "../x", "a/../../b", "ABSOLUTE", "."])
 def test_run_name_must_name_a_folder_under_runs_dir(tmp_path, capsys, name):
-    """Issue 18, run folders: --run-name '', '..', '../x', 'a/../../b' or an absolute path is refused with one line,
+    """Run folders: --run-name '', '..', '../x', 'a/../../b' or an absolute path is refused with one line,
     and nothing is written anywhere; '.' (the runs dir itself, whose --overwrite would delete every other run)
     is no folder under --runs-dir either."""
     name = str(tmp_path / "elsewhere") if name == "ABSOLUTE" else name
@@ -272,7 +272,7 @@ def test_run_name_must_name_a_folder_under_runs_dir(tmp_path, capsys, name):
 @pytest.mark.parametrize("command, name, value", [("resume", "alpha", 3.0), ("eval", "num_skills", 4),
                                                   ("resume", "eval_rollouts", 5)])
 def test_flags_the_saved_run_overrides_are_refused_naming_them(trained, capsys, command, name, value):
-    """Issue 18, run folders: --resume / --eval take every value from the saved run, so a flag it would override
+    """Run folders: --resume / --eval take every value from the saved run, so a flag it would override
     (--resume RUN --alpha 3, --eval RUN --num-skills 4, an evaluation setting with --resume) is refused with one
     line naming it, before anything is written."""
     before = os.stat(os.path.join(trained[0], "checkpoint.pt")).st_mtime_ns, sorted(os.listdir(trained[0]))
@@ -282,7 +282,7 @@ def test_flags_the_saved_run_overrides_are_refused_naming_them(trained, capsys, 
 
 
 def test_eval_honours_evaluation_settings_and_records_them_in_eval_json(tmp_path, trained):
-    """Issue 18, run folders: --eval RUN --eval-rollouts 5 --bins 20 evaluates with those settings and eval.json
+    """Run folders: --eval RUN --eval-rollouts 5 --bins 20 evaluates with those settings and eval.json
     records them in evaluation_overrides; they are not kept: a plain --eval gives the run's own numbers again."""
     folder = copy_of(trained, tmp_path)
     result = rest.main(rest.Args(eval=str(folder), eval_rollouts=5, bins=20))
@@ -295,7 +295,7 @@ def test_eval_honours_evaluation_settings_and_records_them_in_eval_json(tmp_path
 
 
 def test_eval_honours_an_evaluation_setting_given_at_its_default_value(tmp_path, trained):
-    """Issue 18, run folders: --eval RUN --eval-rollouts 20 on a run trained with --eval-rollouts 3 is a setting
+    """Run folders: --eval RUN --eval-rollouts 20 on a run trained with --eval-rollouts 3 is a setting
     given, to be honoured and recorded, even though 20 is also the flag's default."""
     folder = copy_of(trained, tmp_path)
     result = run_cli("--eval", str(folder), "--eval-rollouts", "20", cwd=tmp_path)
@@ -305,7 +305,7 @@ def test_eval_honours_an_evaluation_setting_given_at_its_default_value(tmp_path,
 
 
 def test_resume_refuses_a_flag_given_at_its_default_value(tmp_path, trained):
-    """Issue 18, run folders: --resume RUN --num-skills 10 on a 3-skill run is a flag the saved run overrides,
+    """Run folders: --resume RUN --num-skills 10 on a 3-skill run is a flag the saved run overrides,
     refused with one line naming it, even though 10 is also the flag's default."""
     folder = copy_of(trained, tmp_path)
     line = refused_cli(run_cli("--resume", str(folder), "--num-skills", "10", cwd=tmp_path))
@@ -313,7 +313,7 @@ def test_resume_refuses_a_flag_given_at_its_default_value(tmp_path, trained):
 
 
 def test_kill_in_the_initial_rnd_phase_resumes_to_the_uninterrupted_eval_json(tmp_path, monkeypatch, trained):
-    """Issue 18, run folders: a run killed inside Algorithm 1's initial RND phase keeps the checkpoint saved
+    """Run folders: a run killed inside Algorithm 1's initial RND phase keeps the checkpoint saved
     before that phase, and --resume from it ends with the eval.json of the uninterrupted run."""
     original, fits = rest.SkillRNDs.fit, []
 
@@ -358,7 +358,7 @@ def assert_whole_files(folder, num_skills):
 
 
 def test_sigkill_at_any_moment_never_leaves_a_partial_eval_json_figure_or_visitation(tmp_path):
-    """Issue 18, run folders: eval.json, skills.png and training_visitation.npy are written atomically: SIGKILLs
+    """Run folders: eval.json, skills.png and training_visitation.npy are written atomically: SIGKILLs
     of a run that evaluates after every round (after its first evaluation, in the middle of writing skills.png,
     at a random moment) leave each of them whole or absent, a partial write only as a stray *.tmp, and --resume
     goes on from there."""
@@ -397,7 +397,7 @@ def modified_checkpoint(trained, tmp_path, edit):
 
 @pytest.mark.parametrize("part", ["rng", "progress.round", "rng.python"])
 def test_checkpoint_missing_a_part_is_refused_naming_it(tmp_path, capsys, trained, part):
-    """Issue 18, run folders: a checkpoint without one of its parts (its random states, its progress.round, the
+    """Run folders: a checkpoint without one of its parts (its random states, its progress.round, the
     Python random state among its random states) is refused with one line naming what is missing, no KeyError."""
     *outer, last = part.split(".")
 
@@ -413,7 +413,7 @@ def test_checkpoint_missing_a_part_is_refused_naming_it(tmp_path, capsys, traine
 
 @pytest.mark.parametrize("edit", [dict(num_skills=4), dict(hidden=32)], ids=["num_skills", "hidden"])
 def test_checkpoint_whose_networks_do_not_fit_its_args_is_refused(tmp_path, capsys, trained, edit):
-    """Issue 18, run folders: a checkpoint of 3 skills whose args were edited to 4 skills (or to another width)
+    """Run folders: a checkpoint of 3 skills whose args were edited to 4 skills (or to another width)
     is refused with one line naming its folder, for --eval and for --resume."""
     folder = modified_checkpoint(trained, tmp_path, lambda payload: payload["args"].update(edit))
     for command in ("eval", "resume"):
@@ -421,7 +421,7 @@ def test_checkpoint_whose_networks_do_not_fit_its_args_is_refused(tmp_path, caps
 
 
 def test_run_name_that_is_a_file_is_refused_with_one_line(tmp_path, capsys):
-    """Issue 18, run folders: a --run-name naming a file under --runs-dir is refused with one line, exit 2, and
+    """Run folders: a --run-name naming a file under --runs-dir is refused with one line, exit 2, and
     the file is left alone; --eval and --resume of it too."""
     (tmp_path / "run").write_text("not a run folder")
     assert str(tmp_path / "run") in refused(capsys, rest.main, small_args(tmp_path))
@@ -447,7 +447,7 @@ def unprivileged():
 
 
 def test_read_only_run_folder_is_refused_with_one_line():
-    """Issue 18, run folders: a run folder this user cannot write is refused with one line, exit 2, no
+    """Run folders: a run folder this user cannot write is refused with one line, exit 2, no
     traceback, before anything is trained."""
     launch = unprivileged()
     if launch is None:
