@@ -49,6 +49,7 @@ import sys
 from dataclasses import dataclass, field
 from functools import cached_property
 
+import code_paths  # noqa: F401  (before numpy: its kernels fixed, as rest.py's)
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces

@@ -27,6 +27,7 @@ import stat
 import sys
 from dataclasses import dataclass
 
+import code_paths  # noqa: F401  (before numpy: its kernels fixed, as rest.py's)
 import gymnasium as gym
 import numpy as np
 import tyro

@@ -31,6 +31,7 @@ from typing import Annotated, Literal, Optional
 if sys.platform.startswith("linux") and not os.environ.get("DISPLAY"):
     os.environ.setdefault("MUJOCO_GL", "egl")  # headless MuJoCo rendering for --capture-video (or osmesa)
 
+import code_paths  # before numpy and torch: their kernels fixed, so a seed trains alike on every AVX2 CPU
 import gymnasium as gym
 import numpy as np
 import torch
@@ -42,7 +43,7 @@ from torch.distributions import Categorical, Normal
 
 import gridworld  # noqa: F401  (registers GridWorld2x2-v0 and GridWorld-v0)
 import mazes  # registers DoorMaze-v0, CenterMaze-v0, 4RoomMaze-v0, 9RoomMaze-v0
-from runs import (check_finite, check_init_from, check_values, fail, load_checkpoint, open_run_folder,
+from runs import (check_finite, check_init_from, check_values, fail, load_checkpoint, open_run_folder, parse,
                   restore_checkpoint, run_folder, saved_run, typed_flags, unset, write_atomically, write_checkpoint,
                   write_evaluation)
 
@@ -88,7 +89,6 @@ class Args:
     runs_dir: str = "runs"  # folder that holds the run folders
     overwrite: bool = False  # start anew in a run folder that already holds a run, deleting it
     cuda: bool = False  # run the networks on CUDA if available
-    threads: int = 1  # torch CPU threads: the networks are small, so one thread per run is the fastest (docs/speed.md)
     resume: Annotated[Optional[str], unset("none", "FOLDER")] = None  # continue the run saved in this folder
     eval: Annotated[Optional[str], unset("none", "FOLDER")] = None  # only evaluate this folder's run: eval.json again
     capture_video: bool = False  # MuJoCo: at each evaluation, one episode of each skill as videos/skill_<i>.mp4
@@ -977,6 +977,7 @@ def evaluate(args, training, views, run_dir, writer=None, overrides=None):
                          lambda f: ax.figure.savefig(f, format="png", dpi=100, bbox_inches="tight"))
         if args.capture_video:
             record_videos(args, training, views, os.path.join(run_dir, "videos"))
+    result["code_paths"] = code_paths.in_use()
     if args.maze:
         result["maze"] = args.maze
     if overrides:
@@ -1089,7 +1090,11 @@ def main(args, given=None):
         device = torch.device("cuda" if args.cuda and torch.cuda.is_available() else "cpu")
         if args.cuda and device.type != "cuda":
             print("warning: --cuda given but CUDA is not available; running on the CPU", file=sys.stderr)
-        torch.set_num_threads(args.threads)
+        if not code_paths.NATIVE:
+            torch.set_num_threads(1)  # whatever the process was started with: a thread count changes sums
+        if not code_paths.portable() or code_paths.NATIVE:
+            print(f"note: this run's numerical code paths are not the fixed AVX2 ones ({code_paths.describe()}): "
+                  "the same seed may give other numbers on another CPU", file=sys.stderr)
         random.seed(args.seed)
         np.random.seed(args.seed)
         torch.manual_seed(args.seed)
@@ -1112,4 +1117,4 @@ def main(args, given=None):
 
 
 if __name__ == "__main__":
-    main(tyro.cli(Args), given=typed_flags(sys.argv[1:], Args.__annotations__))
+    main(parse(Args, sys.argv[1:]), given=typed_flags(sys.argv[1:], Args.__annotations__))

@@ -2,8 +2,10 @@
 by the process that uses it, files written atomically, the checks of a checkpoint file, of a diverged training,
 and of --resume / --eval given values they would ignore. rest.py imports this; nothing here is the algorithm."""
 
+import contextlib
 import dataclasses
 import errno
+import io
 import fcntl
 import json
 import math
@@ -20,6 +22,24 @@ import tyro
 def unset(default, metavar):
     """--help for a flag left unset (None) by default: what that default is."""
     return tyro.conf.arg(metavar=metavar, help_behavior_hint=f"(default: {default})")
+
+
+def parse(make_args, argv):
+    """tyro's parse of the command line, with a parse error (a value of the wrong type, an unknown flag) as one
+    line, the message of tyro's error box, and exit status 2; --help as tyro prints it."""
+    if "-h" in argv or "--help" in argv:
+        return tyro.cli(make_args, args=argv)
+    captured = io.StringIO()
+    try:
+        with contextlib.redirect_stderr(captured), contextlib.redirect_stdout(captured):
+            return tyro.cli(make_args, args=argv)
+    except SystemExit as error:
+        if error.code == 0:
+            raise
+        lines = [line.strip(" │╭╮╰╯─-|+") for line in captured.getvalue().splitlines()]
+        parts = [i for i, line in enumerate(lines) if not line or line.startswith(("Argument helptext", "For full"))]
+        message = " ".join(line for line in lines[2:next((i for i in parts if i > 2), len(lines))] if line)
+        fail(message or f"cannot parse the command line {' '.join(argv)!r} (--help lists every flag)")
 
 
 def fail(message):
@@ -45,7 +65,7 @@ RANGES = dict(
     num_minibatches=(1, 10**6, True), update_epochs=(1, 10**4, True), model_steps=(1, 10**5, True),
     hidden=(1, 4096, True), model_hidden=(1, 4096, True), rnd_output_dim=(1, 4096, True),
     eval_every_rounds=(1, 10**9, True), eval_rollouts=(1, 1000, True), eval_repeats=(1, 100, True),
-    bins=(1, 200, True), threads=(1, os.cpu_count() or 1, True), init_skill=(0, 999, True))
+    bins=(1, 200, True), init_skill=(0, 999, True))
 MAX_ROLLOUT = 2**22  # samples in one rollout (num_envs x num_steps)
 MAX_WEIGHTS = 2**28  # weights of the N skills' networks, and of their N RND predictors
 
@@ -198,7 +218,7 @@ def open_run_folder(run_dir, new_run, overwrite):
 
 # Flags that change nothing of a saved run, only what this command does with it; with --eval, the
 # evaluation's own settings may change too (eval.json then records them).
-COMMAND_FLAGS = ("eval", "resume", "cuda", "threads", "capture_video")
+COMMAND_FLAGS = ("eval", "resume", "cuda", "capture_video")
 EVALUATION_FLAGS = ("eval_rollouts", "eval_repeats", "bins")
 
 

@@ -148,3 +148,13 @@ def test_a_run_on_a_maze_file_keeps_its_maze_when_the_file_is_edited_or_gone(tmp
         assert [line for line in again.stderr.splitlines() if line.startswith("note:")] == [
             "note: mine.json is not the maze this run was trained on (any more); the run's own maze is used"]
         assert json.loads((folder / "eval.json").read_text()) == trained
+
+
+@pytest.mark.parametrize("argv, words", [(["--num-skills", "abc"], ["--num-skills", "'abc'"]),
+                                         (["--frobnicate", "3"], ["--frobnicate"]),
+                                         (["--rnd-error", "median"], ["--rnd-error", "'median'", "'sum'"]),
+                                         (["--seed", "1.5"], ["--seed", "'1.5'"])])
+def test_a_value_of_the_wrong_type_or_an_unknown_flag_is_refused_in_one_line(tmp_path, argv, words):
+    """What the parser refuses gets one line naming the flag and the value, exit 2: not tyro's multi-line box."""
+    line = refused_cli(run_cli(*argv, cwd=tmp_path))
+    assert all(word in line for word in words), line

@@ -103,7 +103,7 @@ REFUSED = [out_of_range(flag, value) for flag, value in [
     ("--ent-coef", "nan"), ("--vf-coef", "nan"), ("--vf-coef", "inf"), ("--max-grad-norm", "nan"),
     ("--max-grad-norm", "-1"), ("--seed", "4294967296"),
     ("--num-envs", "1000000000"), ("--hidden", "1000000000"), ("--num-skills", "1000000"), ("--bins", "10000"),
-    ("--eval-rollouts", "1000000000"), ("--threads", "1000000")]] + [
+    ("--eval-rollouts", "1000000000")]] + [
     (["--num-skills", "1000", "--hidden", "4096"], ["--num-skills 1000", "--hidden 4096", str(runs.MAX_WEIGHTS)], None),
     (["--num-envs", "4096", "--num-steps", "100000"], ["--num-envs", "--num-steps", "409600000",
                                                        str(runs.MAX_ROLLOUT)], None)]

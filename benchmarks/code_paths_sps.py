@@ -1,0 +1,50 @@
+"""What the fixed numerical code paths cost (code_paths.py): the same rest.py run timed alternately with the fixed
+paths and with each library's own choice (REST_NATIVE_CODE_PATHS=1), each run a process of its own.
+
+    python benchmarks/code_paths_sps.py                                   # ReST on DoorMaze, 400k steps, 3 pairs
+    python benchmarks/code_paths_sps.py --flags="--env-id Hopper-v4 --total-timesteps 100000"
+
+Prints each pair's wall times and the ratio fixed / native (median and range over the pairs). On a CPU whose
+libraries would choose AVX2 anyway the difference is MKL's strict reproducible branch; on an AVX-512 CPU it is
+also the wider vectors given up.
+"""
+
+import os
+import shlex
+import subprocess
+import sys
+import tempfile
+import time
+from dataclasses import dataclass
+
+import numpy as np
+import tyro
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+
+
+@dataclass
+class Options:
+    flags: str = "--env-id DoorMaze-v0 --total-timesteps 400000"  # the rest.py run to time
+    repeats: int = 3  # pairs of runs (fixed, native), alternated
+
+
+def timed(flags, folder, native):
+    env = {**os.environ, "REST_NATIVE_CODE_PATHS": "1" if native else "0"}
+    started = time.perf_counter()
+    subprocess.run([sys.executable, os.path.join(ROOT, "rest.py"), *shlex.split(flags), "--runs-dir", folder,
+                    "--run-name", f"{'native' if native else 'fixed'}-{time.monotonic_ns()}"], check=True, env=env,
+                   stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    return time.perf_counter() - started
+
+
+if __name__ == "__main__":
+    options = tyro.cli(Options, description=__doc__)
+    ratios = []
+    with tempfile.TemporaryDirectory() as folder:
+        for pair in range(options.repeats):
+            fixed, native = timed(options.flags, folder, False), timed(options.flags, folder, True)
+            ratios.append(fixed / native)
+            print(f"pair {pair + 1}: fixed {fixed:.1f} s, native {native:.1f} s, ratio {ratios[-1]:.3f}", flush=True)
+    print(f"{options.flags}: fixed / native wall time {np.median(ratios):.3f} (median of {len(ratios)}; "
+          f"{min(ratios):.3f}-{max(ratios):.3f})")

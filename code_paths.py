@@ -1,0 +1,52 @@
+"""Fixed numerical code paths: the same seed gives the same numbers on every x86-64 CPU with AVX2.
+
+numpy, torch and MKL each pick their kernels for the CPU at hand: an AVX-512 CPU adds and rounds in another order
+than an AVX2 one, and MKL has branches of its own per CPU make, so the same seed would train to other numbers on
+another machine. Imported before numpy and torch (rest.py, mazes.py and gridworld.py import it first), this module
+fixes each library's choice to its AVX2 path, which every x86-64 server and laptop CPU of the last decade has,
+and torch to one thread: its parallel reductions add in an order that depends on the thread count. A CPU without
+AVX2, or another architecture, runs other kernels; rest.py then says in one line that its numbers may differ.
+
+    REST_NATIVE_CODE_PATHS=1 python rest.py ...   # let each library choose (faster on some CPUs; numbers may differ)
+
+Every eval.json records the paths its run used (`code_paths`).
+"""
+
+import os
+import platform
+
+FIXED = {
+    "ATEN_CPU_CAPABILITY": "avx2",  # torch's vectorised kernels: AVX2, not AVX-512
+    "MKL_CBWR": "AVX2,STRICT",  # MKL's conditional numerical reproducibility: its AVX2 branch, strictly
+    "NPY_DISABLE_CPU_FEATURES": "X86_V4 AVX512_ICL AVX512_SPR",  # numpy's dispatch: up to AVX2 and FMA3
+    "OMP_NUM_THREADS": "1",  # torch's and MKL's threads: one, so that no sum depends on a thread count
+    "MKL_NUM_THREADS": "1",
+}
+NATIVE = os.environ.get("REST_NATIVE_CODE_PATHS") == "1"
+if not NATIVE:
+    os.environ.update(FIXED)
+
+
+def in_use():
+    """The code paths of this process, as eval.json records them."""
+    import numpy as np
+    import torch
+    features = np._core._multiarray_umath.__cpu_features__
+    return dict(fixed=not NATIVE and torch.get_num_threads() == 1 and portable(), machine=platform.machine(),
+                torch_cpu_capability=torch.backends.cpu.get_cpu_capability(), torch_threads=torch.get_num_threads(),
+                numpy_dispatch=[name for name in np._core._multiarray_umath.__cpu_dispatch__ if features.get(name)],
+                **{name: os.environ.get(name) for name in FIXED})
+
+
+def describe():
+    """One phrase for a note: why this process's paths are not the fixed ones."""
+    import torch
+    if NATIVE:
+        return "REST_NATIVE_CODE_PATHS=1"
+    return f"{platform.machine()}, torch kernels {torch.backends.cpu.get_cpu_capability()}, not AVX2"
+
+
+def portable():
+    """Whether the fixed paths are the ones every AVX2 x86-64 CPU runs: this CPU has AVX2 and the settings took."""
+    import torch
+    return platform.machine() in ("x86_64", "AMD64") and torch.backends.cpu.get_cpu_capability() == "AVX2"

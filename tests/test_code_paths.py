@@ -1,0 +1,56 @@
+"""Same seed, same numbers on every x86-64 CPU with AVX2: rest.py fixes numpy's, torch's and MKL's kernel choices
+and torch's thread count before they are imported (code_paths.py), so a run whose process is told to pick other
+kernels or more threads, as another CPU or another user's environment would, trains to the same eval.json."""
+
+import json
+import os
+import subprocess
+import sys
+
+import pytest
+import torch
+
+import rest
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+TINY = ["--num-skills", "3", "--epochs-per-skill", "2", "--num-envs", "8", "--num-steps", "25", "--num-minibatches",
+        "2", "--update-epochs", "2", "--model-steps", "5", "--eval-rollouts", "3", "--eval-repeats", "2",
+        "--total-timesteps", "2400", "--seed", "17"]
+# What another CPU or environment would choose: no SIMD in torch, MKL's most portable branch, no AVX2 in numpy,
+# and two threads.
+OTHER_KERNELS = {"ATEN_CPU_CAPABILITY": "default", "MKL_CBWR": "COMPATIBLE", "NPY_DISABLE_CPU_FEATURES": "X86_V3",
+                 "OMP_NUM_THREADS": "2", "MKL_NUM_THREADS": "2"}
+
+
+def evaluation(tmp_path, name, algo, **environment):
+    env = {key: value for key, value in os.environ.items() if key not in OTHER_KERNELS and key != "REST_NATIVE_CODE_PATHS"}
+    ran = subprocess.run([sys.executable, os.path.join(ROOT, "rest.py"), "--algo", algo, *TINY, "--runs-dir",
+                          str(tmp_path), "--run-name", name], capture_output=True, text=True, timeout=300,
+                         env={**env, **environment})
+    assert ran.returncode == 0, ran.stderr
+    with open(tmp_path / name / "eval.json") as f:
+        result = json.load(f)
+    modules = rest.load_checkpoint(str(tmp_path / name), rest.Args, rest.PROGRESS)[1]["modules"]
+    return result, modules
+
+
+def same_weights(a, b):
+    return all(x.keys() == y.keys() and all(torch.equal(x[k], y[k]) for k in x) for x, y in zip(a, b))
+
+
+@pytest.mark.parametrize("algo", ["rest", "diayn"])
+def test_other_kernel_choices_and_thread_counts_train_to_the_same_eval_json(tmp_path, algo):
+    (plain, plain_weights), (other, other_weights) = (evaluation(tmp_path, "plain", algo),
+                                                      evaluation(tmp_path, "other", algo, **OTHER_KERNELS))
+    assert other == plain and same_weights(plain_weights, other_weights)  # every bit of every network
+    assert plain["code_paths"]["fixed"] is True and plain["code_paths"]["torch_threads"] == 1
+    assert plain["code_paths"]["torch_cpu_capability"] == "AVX2"
+
+
+def test_the_opt_out_lets_the_kernels_chosen_change_the_numbers(tmp_path):
+    """REST_NATIVE_CODE_PATHS=1 hands the choice back to the libraries: told to use other kernels, the same seed then
+    trains to other numbers (what the fixed paths prevent), and eval.json says that its paths were not fixed."""
+    plain, plain_weights = evaluation(tmp_path, "plain", "rest")
+    native, native_weights = evaluation(tmp_path, "native", "rest", REST_NATIVE_CODE_PATHS="1", **OTHER_KERNELS)
+    assert native["code_paths"]["fixed"] is False and native["code_paths"]["torch_cpu_capability"] == "DEFAULT"
+    assert not same_weights(plain_weights, native_weights)
