@@ -1,35 +1,61 @@
-"""How close rest.py's ReST training on MuJoCo comes to the physics' own speed.
+"""How close rest.py's ReST training on MuJoCo comes to the physics' own speed, and against another version of rest.py.
 
-    python benchmarks/mujoco_sps.py                        # Hopper-v4, N = 10, 61,440 steps per setting
+    python benchmarks/mujoco_sps.py                          # Hopper-v4, N = 10, 61,440 env steps per run
     python benchmarks/mujoco_sps.py --env-id Walker2d-v4 --total-timesteps 81920
-    python benchmarks/mujoco_sps.py --baseline old_rest.py    # and against another rest.py, side by side
+    python benchmarks/mujoco_sps.py --baseline HEAD~1        # and against that git revision's rest.py
 
-Prints, measured one after the other in this one process:
-  raw        Hopper-v4 stepped with random actions, one env, nothing else (the physical limit of one env)
-  cleanrl    ReST (N = 10) at CleanRL's PPO settings: 1 env, 2048 steps, 32 minibatches, 10 epochs
-  defaults   ReST (N = 10) at rest.py's own MuJoCo defaults (rest.PRESETS["mujoco"])
-and each training rate as a ratio to the raw rate. With --baseline, runs at rest.py's defaults then
-alternate between the given rest.py and this one, --repeats times each, and the ratio is printed.
-Then the cost of stepping 8 envs: gymnasium's SyncVectorEnv (same-step autoreset, what rest.py
-uses) against 8 bare envs stepped in a loop. A training rate counts every environment step of the
-run (the initial RND phase included) over the training wall time, the final evaluation excluded
-(it is the same for both settings and not training).
+Prints, measured one after the other:
+  raw        the env stepped with random actions, one env, nothing else (the physical limit of one env), before
+             and after the training runs (the machine's load may change between)
+  cleanrl    ReST at CleanRL's PPO settings: 1 env, 2048 steps, 32 minibatches, 10 epochs
+  defaults   ReST at rest.py's own MuJoCo defaults (rest.PRESETS["mujoco"])
+
+and each training rate as a ratio to the raw rate. With --baseline, runs at rest.py's defaults then alternate between
+that git revision's rest.py (its own whole tree, so its own runs.py and mazes.py) and this one (baseline, this, this,
+baseline, ...), --repeats times each, and this rest.py's speed over the baseline's is printed: the mean over the
+alternating pairs, with its standard deviation and range (--baseline-flags: how the baseline spells the same run).
+Then the cost of stepping 8 envs: gymnasium's SyncVectorEnv (same-step autoreset, what rest.py uses) against 8 bare
+envs stepped in a loop.
+
+Every training run is a process of its own that pays the one-time costs (imports, torch.optim's first step) before
+its clock starts (train_sps.timed_run). A training rate counts every env step of the run (the initial RND phase
+included) over its wall time less its final evaluation (the same for every setting, and not training).
 """
 
-import argparse
 import os
+import shlex
 import sys
 import tempfile
 import time
+from dataclasses import dataclass
+from typing import Annotated, Optional
 
-import gymnasium as gym
-import numpy as np
+# First, from this script's own folder: train_sps keeps this process's environment for the timed runs, and imports
+# rest.py before numpy and torch, as `python rest.py` does.
+from train_sps import ROOT, baseline_tree, print_ratio, side_by_side, timed_run
 
-sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+import gymnasium as gym  # noqa: E402
+import numpy as np  # noqa: E402
+import tyro  # noqa: E402
+
 import rest  # noqa: E402
-from train_sps import load_baseline, module_args  # noqa: E402  (benchmarks/ is this script's own folder)
+from runs import unset  # noqa: E402
 
 CLEANRL = dict(num_envs=1, num_steps=2048, num_minibatches=32, update_epochs=10)
+
+
+@dataclass
+class Options:
+    env_id: str = "Hopper-v4"
+    num_skills: int = 10  # N
+    total_timesteps: int = 61_440  # env steps of every training run, the initial RND phase included
+    seed: int = 1
+    baseline: Annotated[Optional[str], unset("none", "REVISION")] = None
+    """a git revision whose rest.py is timed side by side with this one"""
+    baseline_flags: Annotated[Optional[str], unset(
+        "this run's --env-id, --algo rest, --num-skills, --total-timesteps and --seed", "FLAGS")] = None
+    """the same run in the baseline's rest.py flags, one quoted string"""
+    repeats: int = 2  # runs of each version, alternating, with --baseline
 
 
 def raw_rate(env_id, steps, seed):
@@ -62,7 +88,8 @@ def vector_rates(env_id, num_envs, steps, seed, repeats=5):
         for env, a in zip(bare, action):
             if any(env.step(a)[2:4]):
                 env.reset()
-    options = (("SyncVectorEnv", sync.reset, sync.step), ("bare envs", lambda seed: [e.reset(seed=seed) for e in bare], bare_step))
+    options = (("SyncVectorEnv", sync.reset, sync.step),
+               ("bare envs", lambda seed: [e.reset(seed=seed) for e in bare], bare_step))
     for _, reset, _ in options:
         reset(seed=seed)
     rates = {name: 0.0 for name, _, _ in options}
@@ -75,61 +102,41 @@ def vector_rates(env_id, num_envs, steps, seed, repeats=5):
     return rates
 
 
-def training_rate(module, env_id, total_timesteps, seed, **overrides):
-    """env steps / s of a ReST run of `module` (rest.py, or another copy), its evaluations' time taken out."""
-    evaluation = [0.0]
-    name = "log_evaluation" if hasattr(module, "log_evaluation") else "evaluate"  # an older rest.py's name
-    original = getattr(module, name)
-
-    def timed(*args, **kwargs):
-        start = time.perf_counter()
-        result = original(*args, **kwargs)
-        evaluation[0] += time.perf_counter() - start
-        return result
-
-    setattr(module, name, timed)
-    try:
-        with tempfile.TemporaryDirectory() as folder:
-            args = module_args(module, folder, "run", env_id=env_id, total_timesteps=total_timesteps, seed=seed,
-                               eval_every_rounds=10**6, **overrides)
-            args = module.resolve_args(args)
-            start = time.perf_counter()
-            module.main(args)
-            wall = time.perf_counter() - start - evaluation[0]
-    finally:
-        setattr(module, name, original)
-    return args.total_timesteps // (args.num_envs * args.num_steps) * args.num_envs * args.num_steps / wall
+def training_rate(run):
+    """env-steps/s of one timed run (train_sps.timed_run), its evaluation's time taken out."""
+    return run["env_steps"] / (run["wall"] - run["evaluation"])
 
 
-if __name__ == "__main__":
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--env-id", default="Hopper-v4")
-    parser.add_argument("--total-timesteps", type=int, default=61_440)
-    parser.add_argument("--seed", type=int, default=1)
-    parser.add_argument("--baseline", default=None, help="another rest.py to time side by side with this one")
-    parser.add_argument("--repeats", type=int, default=2, help="runs of each, alternating, with --baseline")
-    options = parser.parse_args()
-    defaults = {k: rest.PRESETS["mujoco"][k] for k in CLEANRL}
-    raw = raw_rate(options.env_id, 20_000, options.seed)
-    cleanrl = training_rate(rest, options.env_id, options.total_timesteps, options.seed, **CLEANRL)
-    own = training_rate(rest, options.env_id, options.total_timesteps, options.seed)
-    raw_after = raw_rate(options.env_id, 20_000, options.seed)  # the machine's load may have changed
-    raw, raw_before = float(np.mean([raw, raw_after])), raw
-    print(f"{options.env_id}, N = 10, {options.total_timesteps:,} env steps per training run, torch threads "
-          f"{rest.Args.threads}")
-    print(f"  raw env, random actions     {raw:8,.0f} env-steps/s  (before {raw_before:,.0f}, after {raw_after:,.0f})")
-    print(f"  ReST, CleanRL settings      {cleanrl:8,.0f} env-steps/s  {cleanrl / raw:.3f} of raw   {CLEANRL}")
-    print(f"  ReST, rest.py defaults      {own:8,.0f} env-steps/s  {own / raw:.3f} of raw   {defaults}")
-    if options.baseline:
-        baseline = load_baseline(options.baseline)
-        rates = {"this rest.py": [], options.baseline: []}
-        for _ in range(options.repeats):  # alternating, so a change of the machine's load hits both alike
-            for name, module in ((options.baseline, baseline), ("this rest.py", rest)):
-                rates[name].append(training_rate(module, options.env_id, options.total_timesteps, options.seed))
-        for name, values in rates.items():
-            print(f"  {name:<28} {', '.join(f'{v:,.0f}' for v in values)} env-steps/s at rest.py's defaults")
-        print(f"  this rest.py / baseline: {sum(rates['this rest.py']) / sum(rates[options.baseline]):.3f}x "
-              "(mean rate of the alternating runs)")
+def main(options):
+    words = ["--env-id", options.env_id, "--algo", "rest", "--num-skills", str(options.num_skills),
+             "--total-timesteps", str(options.total_timesteps), "--seed", str(options.seed)]
+    flags = shlex.join(words)
+    cleanrl_flags = shlex.join(words + [word for key, value in CLEANRL.items()
+                                        for word in (f"--{key.replace('_', '-')}", str(value))])
+    defaults = {key: rest.PRESETS["mujoco"][key] for key in CLEANRL}
+    with tempfile.TemporaryDirectory() as work:
+        tree = baseline_tree(options.baseline, work) if options.baseline else None  # a bad revision fails first
+        raw = raw_rate(options.env_id, 20_000, options.seed)
+        cleanrl = training_rate(timed_run(ROOT, cleanrl_flags))
+        own_run = timed_run(ROOT, flags)
+        own = training_rate(own_run)
+        raw_after = raw_rate(options.env_id, 20_000, options.seed)  # the machine's load may have changed
+        raw, raw_before = float(np.mean([raw, raw_after])), raw
+        print(f"{options.env_id}, N = {options.num_skills}, {options.total_timesteps:,} env steps per training run, "
+              f"torch threads {own_run['threads']}")
+        print(f"  raw env, random actions     {raw:8,.0f} env-steps/s  (before {raw_before:,.0f}, "
+              f"after {raw_after:,.0f})")
+        print(f"  ReST, CleanRL settings      {cleanrl:8,.0f} env-steps/s  {cleanrl / raw:.3f} of raw   {CLEANRL}")
+        print(f"  ReST, rest.py defaults      {own:8,.0f} env-steps/s  {own / raw:.3f} of raw   {defaults}", flush=True)
+        if tree:
+            print(f"against {options.baseline}'s rest.py at rest.py's defaults, each run in a process of its own"
+                  + (f" (baseline: {options.baseline_flags})" if options.baseline_flags else ""), flush=True)
+            print_ratio(options.baseline, side_by_side(tree, flags, options.baseline_flags or flags, options.repeats,
+                                                       training_rate))
     rates = vector_rates(options.env_id, 8, 500, options.seed)
     print("  8 envs, random actions: " + ", ".join(f"{name} {rate:,.0f}" for name, rate in rates.items()) +
           f" env-steps/s; SyncVectorEnv / bare time {rates['bare envs'] / rates['SyncVectorEnv']:.2f}x")
+
+
+if __name__ == "__main__":
+    main(tyro.cli(Options, description=__doc__))

@@ -1,79 +1,182 @@
-"""End-to-end training speed of rest.py, and where the time goes.
+"""End-to-end training speed of rest.py, where its time goes, and against another version of rest.py.
 
-    python benchmarks/train_sps.py                       # ReST, N = 10, DoorMaze, 400k steps
-    python benchmarks/train_sps.py --algo diayn --total-timesteps 200000
-    python benchmarks/train_sps.py --algo diayn --skill-nets independent  # DIAYN-i
-    python benchmarks/train_sps.py --baseline old_rest.py      # against another rest.py, side by side
+    python benchmarks/train_sps.py                                   # ReST, N = 10, DoorMaze, 400k env steps
+    python benchmarks/train_sps.py --algo diayn                      # any row of rest.ALGORITHMS
+    python benchmarks/train_sps.py --baseline HEAD~1 --repeats 3     # against that git revision's rest.py
+    python benchmarks/train_sps.py --algo diayn-i --baseline REVISION \\
+        --baseline-flags="--env-id DoorMaze-v0 --algo diayn --skill-nets independent --total-timesteps 400000"
 
-Prints env-steps/s over the whole run (the initial RND phase included) and the share of wall time
-spent in the rollouts, the PPO updates, the reward-model fits and the rest (Eq. 7, GAE, evaluation).
-Then measures three ways of computing every skill's RND error on one batch (Eq. 7 needs all N):
-a Python loop over the N pairs (what rest.py does), torch.func.vmap over the stacked pairs, and
-one batched matrix product per layer over the stacked weights; all three must agree.
-With --baseline, the same run is then timed alternately with the given rest.py and this one
-(`git show HEAD~1:rest.py > old_rest.py`), --repeats times each, and the ratio printed; these
-runs come after the first, so none of them pays the process's one-time costs (torch.optim's first
-use imports torch._dynamo).
+Prints env-steps/s over one whole run of this rest.py (the initial RND phase, the final evaluation and the checkpoints
+included) and the share of its wall time spent in the rollouts (collect_rollout), the PPO iterations (ppo_iteration:
+the time-limit bootstrap, GAE and the updates), the reward model's fits (the fit of the row's RewardModel), the
+evaluation (evaluate) and the rest (the rewards and their scaling, checkpoints, logging). Then three ways of computing
+every skill's RND error on one batch (Eq. 7 needs all N): a Python loop over the N pairs (what rest.py does),
+torch.func.vmap over the stacked pairs, and one batched matrix product per layer over the stacked weights; all three
+must agree.
+
+With --baseline, the same run is then timed with that git revision's rest.py (its own whole tree, so its own runs.py
+and mazes.py) and with this one, alternately (baseline, this, this, baseline, ...), --repeats times each. Every timed
+run is a process of its own that pays the one-time costs (imports, torch.optim's first step, which imports
+torch._dynamo) before it starts its clock around main(). --baseline-flags says how the baseline spells the same run
+where its flags differ from this rest.py's (above: DIAYN-i as `--algo diayn --skill-nets independent`). Prints every
+run's env-steps/s and this rest.py's speed over the baseline's: the mean over the alternating pairs, with its standard
+deviation and range.
 """
 
-import argparse
-import importlib.util
+import json
 import os
+import shlex
+import subprocess
 import sys
 import tempfile
 import time
+from dataclasses import dataclass
+from typing import Annotated, Optional
+from unittest import mock
 
-import torch
+# Every timed run starts from the environment this process was started with: rest.py (or what it imports) may set
+# variables for its own process when it loads, and each version of it sets its own.
+ENVIRONMENT = dict(os.environ)
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+sys.path.insert(0, ROOT)
+import rest  # noqa: E402  (before numpy and torch, as in `python rest.py`)
+import numpy as np  # noqa: E402
+import torch  # noqa: E402
+import tyro  # noqa: E402
+from runs import unset  # noqa: E402
 
-sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-import rest  # noqa: E402
+# One timed run in a process of its own: the rest.py of the tree in argv[1] with its own command line (argv[2:]).
+# Prints, as its last line, the run's env steps, the wall seconds of main(), the seconds of its evaluations in them,
+# and the torch threads it ran with.
+CHILD = """
+import json, os, sys, time
+folder = sys.argv[1]
+sys.path.insert(0, folder)
+sys.argv = [os.path.join(folder, "rest.py"), *sys.argv[2:]]
+import rest
+import torch.utils.tensorboard  # noqa: F401  (main imports it on first use)
+args = rest.tyro.cli(rest.Args)
+warm = rest.torch.zeros(1, requires_grad=True)
+warm.grad = rest.torch.zeros(1)
+rest.torch.optim.Adam([warm]).step()  # torch.optim's first step imports torch._dynamo: before the clock
+evaluation, evaluate = [0.0], rest.evaluate
+
+def timed_evaluate(*args, **kwargs):
+    start = time.perf_counter()
+    try:
+        return evaluate(*args, **kwargs)
+    finally:
+        evaluation[0] += time.perf_counter() - start
+
+rest.evaluate = timed_evaluate
+start = time.perf_counter()
+result = rest.main(args)
+wall = time.perf_counter() - start
+print(json.dumps(dict(env_steps=result["env_steps"], wall=wall, evaluation=evaluation[0],
+                      threads=rest.torch.get_num_threads())))
+"""
 
 
-# The parts of rest.py's training whose wall time the split reports (the rest: reward, GAE and bookkeeping).
-PARTS = ("train_iteration", "collect_rollout", "ppo_update", "fit_reward_models")
+# The parts of a run whose wall time the split reports, by the rest.py function (or method) that does each.
+PARTS = ("rollouts (collect_rollout)", "PPO iterations (ppo_iteration)", "reward-model fits (reward_model.fit)",
+         "evaluation (evaluate)")
 
 
-def training_split(module, total_timesteps, seed, **flags):
-    """Wall time of one training run of `module` (rest.py, or a baseline copy) and, where the module has
-    them, the seconds spent in each of PARTS (the initial RND phase's rollouts and fits included)."""
-    totals, originals = {}, {name: getattr(module, name) for name in PARTS if hasattr(module, name)}
+@dataclass
+class Options:
+    algo: str = "rest"  # a row of rest.ALGORITHMS
+    env_id: str = "DoorMaze-v0"
+    num_skills: int = 10  # N
+    total_timesteps: int = 400_000  # env steps of every run, ReST's initial RND phase included
+    seed: int = 1
+    baseline: Annotated[Optional[str], unset("none", "REVISION")] = None
+    """a git revision whose rest.py is timed side by side with this one"""
+    baseline_flags: Annotated[Optional[str], unset(
+        "this run's --env-id, --algo, --num-skills, --total-timesteps and --seed", "FLAGS")] = None
+    """the same run in the baseline's rest.py flags, one quoted string"""
+    repeats: int = 2  # runs of each version, alternating, with --baseline
 
-    def timed(name, function):
+
+def warm_up():
+    """The one-time costs a process pays inside its first training run: torch.optim's first step, TensorBoard."""
+    import torch.utils.tensorboard  # noqa: F401
+    parameter = torch.zeros(1, requires_grad=True)
+    parameter.grad = torch.zeros(1)
+    torch.optim.Adam([parameter]).step()
+
+
+def training_split(args):
+    """env steps and wall time of rest.main(args) in this process, and the seconds spent in each part (the initial
+    RND phase's rollouts and fits included)."""
+    seconds, (rollouts, ppo, fits, evaluation) = dict.fromkeys(PARTS, 0.0), PARTS
+
+    def timed(part, function):
         def wrapper(*args, **kwargs):
             start = time.perf_counter()
-            result = function(*args, **kwargs)
-            totals[name] = totals.get(name, 0.0) + time.perf_counter() - start
-            return result
+            try:
+                return function(*args, **kwargs)
+            finally:
+                seconds[part] += time.perf_counter() - start
         return wrapper
 
-    for name, function in originals.items():
-        setattr(module, name, timed(name, function))
-    try:
-        with tempfile.TemporaryDirectory() as folder:
-            args = module_args(module, folder, "run", total_timesteps=total_timesteps, seed=seed,
-                               eval_every_rounds=10**6, **flags)
-            start = time.perf_counter()
-            module.main(args)
-            wall = time.perf_counter() - start
-    finally:
-        for name, function in originals.items():
-            setattr(module, name, function)
-    return wall, totals
+    def new_training_state(*args, **kwargs):  # the fit of whichever RewardModel the algorithm's row names
+        training = original_new_training_state(*args, **kwargs)
+        training.reward_model.fit = timed(fits, training.reward_model.fit)
+        return training
+
+    original_new_training_state = rest.new_training_state
+    with mock.patch.multiple(rest, new_training_state=new_training_state,
+                             collect_rollout=timed(rollouts, rest.collect_rollout),
+                             ppo_iteration=timed(ppo, rest.ppo_iteration),
+                             evaluate=timed(evaluation, rest.evaluate)):
+        start = time.perf_counter()
+        result = rest.main(args)
+        wall = time.perf_counter() - start
+    return result["env_steps"], wall, seconds
 
 
-def module_args(module, folder, name, **flags):
-    """`module`'s Args for a run in folder/name: rest.py takes --runs-dir; a rest.py without it took
-    an absolute --run-name."""
-    if "runs_dir" in module.Args.__dataclass_fields__:
-        return module.Args(runs_dir=folder, run_name=name, **flags)
-    return module.Args(run_name=os.path.join(folder, name), **flags)
+def baseline_tree(revision, folder):
+    """The whole tree of git revision `revision`, extracted into `folder`."""
+    archive = subprocess.run(["git", "-C", ROOT, "archive", revision], capture_output=True)
+    if archive.returncode:  # refused as rest.py refuses a value: one line, exit status 2
+        print(f"{os.path.basename(sys.argv[0])}: error: --baseline {revision!r}: "
+              f"{archive.stderr.decode().strip().splitlines()[-1]}", file=sys.stderr)
+        sys.exit(2)
+    subprocess.run(["tar", "-x", "-C", folder], input=archive.stdout, check=True)
+    return folder
 
 
-def load_baseline(path):
-    spec = importlib.util.spec_from_file_location("rest_baseline", path)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+def timed_run(folder, flags):
+    """One training run of the rest.py in `folder` with rest.py flags `flags` (a string), in a process of its own,
+    evaluated only at its end: its env_steps, wall (seconds of main()), evaluation (seconds of it in evaluate) and
+    threads (torch's)."""
+    with tempfile.TemporaryDirectory() as runs:
+        ran = subprocess.run([sys.executable, "-c", CHILD, folder, *shlex.split(flags), "--runs-dir", runs,
+                              "--run-name", "run", "--eval-every-rounds", "1000000"], capture_output=True, text=True,
+                             env=ENVIRONMENT)
+    if ran.returncode:
+        sys.exit(f"{ran.stderr[-2000:]}\n{os.path.basename(sys.argv[0])}: error: the run {flags!r} of {folder} "
+                 "failed (above)")
+    return json.loads(ran.stdout.splitlines()[-1])
+
+
+def side_by_side(tree, flags, baseline_flags, repeats, speed):
+    """env-steps/s (speed(timed_run)) of `repeats` runs each of this rest.py and of the one in `tree`, alternating
+    which goes first, so that a change of the machine's load hits both alike."""
+    speeds = {"this": [], "baseline": []}
+    sides = (("baseline", tree, baseline_flags), ("this", ROOT, flags))
+    for repeat in range(repeats):
+        for side, folder, side_flags in (sides if repeat % 2 == 0 else sides[::-1]):
+            speeds[side].append(speed(timed_run(folder, side_flags)))
+            print(f"  repeat {repeat + 1}, {side:<8} {speeds[side][-1]:>9,.0f} env-steps/s", flush=True)
+    return speeds
+
+
+def print_ratio(revision, speeds):
+    """This rest.py's speed over the baseline's, pair by pair: the mean, its standard deviation and range."""
+    ratios = np.array(speeds["this"]) / np.array(speeds["baseline"])
+    print(f"  this rest.py / {revision}'s: {ratios.mean():.3f}x +- {ratios.std():.3f} (mean +- std over "
+          f"{len(ratios)} alternating pairs; {ratios.min():.3f}x to {ratios.max():.3f}x)")
 
 
 def stacked_bmm_errors(rnds, obs):
@@ -123,41 +226,33 @@ class _ErrorOf(torch.nn.Module):
         return self.rnd.rnd_error(obs)
 
 
-if __name__ == "__main__":
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--algo", default="rest", choices=["rest", "diayn", "dads"])
-    parser.add_argument("--env-id", default="DoorMaze-v0")
-    parser.add_argument("--total-timesteps", type=int, default=400_000)
-    parser.add_argument("--seed", type=int, default=1)
-    parser.add_argument("--skill-nets", choices=["shared", "independent"], default=None,
-                        help="rest.py's default for the algorithm when left out")
-    parser.add_argument("--schedule", choices=["recurrent", "parallel"], default=None,
-                        help="rest.py's default for the algorithm when left out")
-    parser.add_argument("--baseline", default=None, help="another rest.py to time side by side with this one")
-    parser.add_argument("--repeats", type=int, default=2, help="runs of each, alternating, with --baseline")
-    options = parser.parse_args()
-    flags = dict(env_id=options.env_id, algo=options.algo, skill_nets=options.skill_nets, schedule=options.schedule)
-    print(f"torch threads {rest.Args.threads} (rest.py default), {options.algo} on {options.env_id}, N = 10, "
-          f"skill nets {options.skill_nets or 'default'}, schedule {options.schedule or 'default'}, "
-          f"{options.total_timesteps} env steps")
-    wall, totals = training_split(rest, options.total_timesteps, options.seed, **flags)
-    print(f"end to end: {options.total_timesteps / wall:,.0f} env-steps/s ({wall:.1f} s)")
-    parts = (("rollouts (collect_rollout)", "collect_rollout"), ("PPO updates (ppo_update)", "ppo_update"),
-             ("reward-model fits (fit_reward_models)", "fit_reward_models"))
-    for name, key in parts:
-        print(f"  {name:<40} {totals[key]:7.2f} s  {100 * totals[key] / wall:5.1f}% of wall")
-    other = wall - sum(totals[key] for _, key in parts)
-    print(f"  {'the rest (rewards, GAE, evaluation, I/O)':<40} {other:7.2f} s  {100 * other / wall:5.1f}% of wall")
-    if options.baseline:
-        baseline = load_baseline(options.baseline)
-        walls = {"this rest.py": [], options.baseline: []}
-        for _ in range(options.repeats):  # alternating, after the first run above paid the one-time costs
-            for name, module in ((options.baseline, baseline), ("this rest.py", rest)):
-                walls[name].append(training_split(module, options.total_timesteps, options.seed, **flags)[0])
-        for name, seconds in walls.items():
-            print(f"  {name:<28} {', '.join(f'{options.total_timesteps / w:,.0f}' for w in seconds)} env-steps/s")
-        ratio = sum(walls[options.baseline]) / sum(walls["this rest.py"])
-        print(f"  this rest.py / baseline: {ratio:.3f}x (total wall of the alternating runs)")
-    print("every skill's RND error on one rollout (N = 10, 3200 states):")
-    for name, seconds in error_options(10, 3200).items():
+def main(options):
+    flags = shlex.join(["--env-id", options.env_id, "--algo", options.algo, "--num-skills", str(options.num_skills),
+                        "--total-timesteps", str(options.total_timesteps), "--seed", str(options.seed)])
+    with tempfile.TemporaryDirectory() as work:
+        tree = baseline_tree(options.baseline, work) if options.baseline else None  # a bad revision fails first
+        with tempfile.TemporaryDirectory() as runs:
+            args = tyro.cli(rest.Args, args=[*shlex.split(flags), "--runs-dir", runs, "--run-name", "run",
+                                             "--eval-every-rounds", "1000000"])
+            label = rest.algorithm(rest.resolve_args(args)).label  # an unknown --algo fails here, in one line
+            print(f"{label} on {options.env_id}, {options.total_timesteps:,} env steps: {flags}", flush=True)
+            warm_up()
+            env_steps, wall, seconds = training_split(args)
+        print(f"end to end: {env_steps / wall:,.0f} env-steps/s ({wall:.1f} s; torch threads "
+              f"{torch.get_num_threads()})")
+        seconds["the rest (rewards, checkpoints, logging)"] = wall - sum(seconds.values())
+        for part, spent in seconds.items():
+            print(f"  {part:<40} {spent:7.2f} s  {100 * spent / wall:5.1f}% of wall")
+        if tree:
+            print(f"against {options.baseline}'s rest.py, each run in a process of its own"
+                  + (f" (baseline: {options.baseline_flags})" if options.baseline_flags else ""), flush=True)
+            speeds = side_by_side(tree, flags, options.baseline_flags or flags, options.repeats,
+                                  lambda run: run["env_steps"] / run["wall"])
+            print_ratio(options.baseline, speeds)
+    print(f"every skill's RND error on one rollout (N = {options.num_skills}, 3200 states):")
+    for name, seconds in error_options(options.num_skills, 3200).items():
         print(f"  {name:<28} {1000 * seconds:6.2f} ms")
+
+
+if __name__ == "__main__":
+    main(tyro.cli(Options, description=__doc__))

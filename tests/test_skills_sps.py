@@ -6,15 +6,17 @@ import os
 import subprocess
 import sys
 
+import pytest
+
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 SCRIPT = os.path.join(ROOT, "benchmarks", "skills_sps.py")
 
 
 def test_every_n_and_algorithm_gets_a_positive_speed_in_the_json_and_the_figure(tmp_path):
-    """N = 2 and 3, one repeat, one PPO iteration per skill: ReST, DIAYN and DIAYN-i each have a speed at both N,
-    their ratio to the smallest N, and the budgets N x 2 x 3,200 env steps."""
+    """N = 2 and 3, one repeat, one PPO iteration per skill: ReST, DIAYN and DIAYN-i (the default --algos) each have a
+    speed at both N, their ratio to the smallest N, and the budgets N x 2 x 3,200 env steps."""
     argv = [sys.executable, SCRIPT, "--num-skills-list", "2", "3", "--repeats", "1", "--iterations-per-skill", "1"]
-    result = subprocess.run(argv, capture_output=True, text=True, cwd=tmp_path, timeout=120)
+    result = subprocess.run(argv, capture_output=True, text=True, cwd=tmp_path, timeout=300)
     assert result.returncode == 0, result.stdout + result.stderr
     with open(tmp_path / "results" / "skills_sps.json") as f:
         report = json.load(f)
@@ -29,7 +31,9 @@ def test_every_n_and_algorithm_gets_a_positive_speed_in_the_json_and_the_figure(
     assert "DIAYN-i env-steps/s" in result.stdout
 
 
-def test_an_n_below_two_is_refused_with_one_line():
-    result = subprocess.run([sys.executable, SCRIPT, "--num-skills-list", "1", "10"], capture_output=True, text=True,
-                            timeout=60)
-    assert result.returncode == 2 and len(result.stderr.strip().splitlines()) == 1
+@pytest.mark.parametrize("argv", [["--num-skills-list", "1", "10"], ["--algos", "rest", "nope"], ["--algos", "ppo"]],
+                         ids=["N below two", "not a row of ALGORITHMS", "PPO has no N"])
+def test_a_bad_n_or_algorithm_is_refused_with_one_line_before_any_run(argv, tmp_path):
+    result = subprocess.run([sys.executable, SCRIPT, *argv], capture_output=True, text=True, cwd=tmp_path, timeout=60)
+    assert result.returncode == 2 and len(result.stderr.strip().splitlines()) == 1, result.stderr
+    assert not (tmp_path / "results").exists()
