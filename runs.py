@@ -120,7 +120,8 @@ def write_atomically(path, write):
     except (OSError, RuntimeError) as error:  # torch.save reports a failed write as a RuntimeError
         if os.path.exists(path + ".tmp"):
             os.remove(path + ".tmp")
-        full = getattr(error, "errno", None) == errno.ENOSPC or shutil.disk_usage(os.path.dirname(path) or ".").free < 2**20
+        free = shutil.disk_usage(os.path.dirname(path) or ".").free
+        full = getattr(error, "errno", None) == errno.ENOSPC or free < 2**20
         fail(f"cannot write {path!r}: {'no space left on its disk' if full else str(error).splitlines()[0]}; "
              "the run folder keeps its previous files")
 
@@ -130,8 +131,9 @@ def write_checkpoint(run_dir, args, modules, optimizers, progress):
     and the random states of torch, numpy and Python, as tensors and plain data only (numbers, strings, lists,
     tuples, dicts), so that load_checkpoint reads it without unpickling any object: a file never runs code."""
     numpy_state = np.random.get_state()  # its MT19937 keys as a tensor
-    payload = dict(args=args, modules=[m.state_dict() for m in modules], optimizers=[o.state_dict() for o in optimizers],
-                   progress={key: torch.from_numpy(v) if isinstance(v, np.ndarray) else v for key, v in progress.items()},
+    payload = dict(args=args, modules=[m.state_dict() for m in modules],
+                   optimizers=[o.state_dict() for o in optimizers],
+                   progress={k: torch.from_numpy(v) if isinstance(v, np.ndarray) else v for k, v in progress.items()},
                    rng=dict(torch=torch.get_rng_state(), python=random.getstate(), numpy=[
                        numpy_state[0], torch.from_numpy(numpy_state[1].astype(np.int64)), *numpy_state[2:]]))
     write_atomically(os.path.join(run_dir, "checkpoint.pt"), lambda f: torch.save(payload, f))

@@ -23,7 +23,8 @@ OTHER_KERNELS = {"ATEN_CPU_CAPABILITY": "default", "MKL_CBWR": "COMPATIBLE", "NP
 
 
 def evaluation(tmp_path, name, algo, **environment):
-    env = {key: value for key, value in os.environ.items() if key not in OTHER_KERNELS and key != "REST_NATIVE_CODE_PATHS"}
+    env = {key: value for key, value in os.environ.items()
+           if key not in OTHER_KERNELS and key != "REST_NATIVE_CODE_PATHS"}
     ran = subprocess.run([sys.executable, os.path.join(ROOT, "rest.py"), "--algo", algo, *TINY, "--runs-dir",
                           str(tmp_path), "--run-name", name], capture_output=True, text=True, timeout=300,
                          env={**env, **environment})

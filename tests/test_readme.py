@@ -282,3 +282,16 @@ def test_the_docs_navigation_readings_quote_the_results_files():
     rest, diayn = (long["aggregates"]["9RoomMaze"][algo]["mutual_information"]["mean"] for algo in ("rest", "diayn"))
     assert f"at {rest:.2f} ({last[0][1]:.3f} to {last[-1][1]:.3f} over the last " \
            f"{(last[-1][0] - last[0][0]) / 1e6:.1f}M steps), {diayn - rest:.2f} below DIAYN's {diayn:.2f}" in docs
+
+
+def test_the_default_run_ends_at_the_numbers_the_front_page_gives(tmp_path):
+    """`make run`'s training, rest.py's defaults on DoorMaze (2M env steps, a few minutes): the fixed code paths make
+    its SC and MI the same on every AVX2 x86-64 CPU, so the README can give them and this test holds them to it."""
+    stated = re.search(r"\*\*SC (\d\.\d\d), MI (\d\.\d\d)\*\* \(seed 1\)", " ".join(read("README.md").split()))
+    assert stated, "the README gives the default run's SC and MI"
+    done = subprocess.run([sys.executable, os.path.join(ROOT, "rest.py"), "--env-id", "DoorMaze-v0", "--runs-dir",
+                           str(tmp_path), "--run-name", "default"], capture_output=True, text=True, timeout=1800)
+    assert done.returncode == 0, done.stderr[-2000:]
+    result = json.loads((tmp_path / "default" / "eval.json").read_text())
+    assert result["env_steps"] == 2_000_000 and result["code_paths"]["fixed"]
+    assert (f"{result['state_coverage']:.2f}", f"{result['mutual_information']:.2f}") == stated.groups()
