@@ -536,7 +536,8 @@ class Algorithm:
 ALGORITHMS = {
     "rest": Algorithm(SkillRNDs, shared=False, schedule="recurrent", initial_phase=True, label="ReST"),
     # the ablation: ReST's reward with the baselines' schedule
-    "rest-parallel": Algorithm(SkillRNDs, shared=False, schedule="parallel", initial_phase=True, label="ReST-parallel"),
+    "rest-parallel": Algorithm(SkillRNDs, shared=False, schedule="parallel", initial_phase=True,
+                               label="ReST, parallel"),
     "diayn": Algorithm(DIAYNReward, shared=True, schedule="parallel", initial_phase=False, label="DIAYN"),
     "diayn-i": Algorithm(DIAYNReward, shared=False, schedule="parallel", initial_phase=False, label="DIAYN-i"),
     "dads": Algorithm(DADSReward, shared=True, schedule="parallel", initial_phase=False, label="DADS"),

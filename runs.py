@@ -139,6 +139,22 @@ def write_checkpoint(run_dir, args, modules, optimizers, progress):
     write_atomically(os.path.join(run_dir, "checkpoint.pt"), lambda f: torch.save(payload, f))
 
 
+def training_seconds(run_dir):
+    """Seconds of training of the run in run_dir, resumes included, as its checkpoint counts them."""
+    with open(os.path.join(run_dir, "checkpoint.pt"), "rb") as f:
+        return torch.load(f, map_location="cpu", weights_only=True)["progress"]["elapsed"]
+
+
+def copy_for_evaluation(run_dir, target):
+    """target/: run_dir's checkpoint without its optimiser states (all --eval and the notebooks need) and eval.json."""
+    with open(os.path.join(run_dir, "checkpoint.pt"), "rb") as f:
+        payload = torch.load(f, map_location="cpu", weights_only=True)
+    payload["optimizers"] = []
+    os.makedirs(target, exist_ok=True)
+    write_atomically(os.path.join(target, "checkpoint.pt"), lambda f: torch.save(payload, f))
+    shutil.copy(os.path.join(run_dir, "eval.json"), os.path.join(target, "eval.json"))
+
+
 def restore_checkpoint(run_dir, payload, training, modules, optimizers, progress, resume):
     """Load a checkpoint's modules and optimisers (none in an evaluation-only checkpoint), set training's progress
     fields and, to resume, the random states; one line naming the problem where the file does not fit."""

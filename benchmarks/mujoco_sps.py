@@ -22,9 +22,7 @@ its clock starts (train_sps.timed_run). A training rate counts every env step of
 included) over its wall time less its final evaluation (the same for every setting, and not training).
 """
 
-import os
 import shlex
-import sys
 import tempfile
 import time
 from dataclasses import dataclass

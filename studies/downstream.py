@@ -13,8 +13,8 @@ at one env-step budget, in the mazes.
 The task: the point mass starts at the maze's start, at rest; each episode draws its goal uniformly among the
 centres of the reachable cells of the 10 x 10 metric grid (mazes.reachable_cells); the reward is 1 and the episode
 ends when, after a step, the mass is within RADIUS of the goal; otherwise the reward is 0. Every method sees
-(x, y, vx, vy, goal x, goal y) and learns with rest.py's PPO (rest.Skill, rest.act, rest.compute_gae,
-rest.ppo_update, the settings of rest.PRESETS["maze"]):
+(x, y, vx, vy, goal x, goal y) and learns with rest.py's PPO (rest.Skill, rest.act, rest.ppo_iteration,
+the settings of rest.PRESETS["maze"]):
     <name>     a controller whose action k runs skill k of the run given as --runs <name>=<folder>
     untrained  the same controller over a fresh rest.new_training_state's skills: N copies of one random policy
     flat       PPO on the maze's own actions
@@ -40,7 +40,6 @@ Writes, in ./results: downstream_<maze>.json (each method x seed as soon as it f
 method the mean and 95% bootstrap interval over seeds) and downstream_<maze>.png (held-out success against env steps).
 """
 
-import json
 import os
 import sys
 import time
@@ -61,14 +60,15 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 import mazes  # noqa: E402
 import rest  # noqa: E402
-from runs import write_atomically  # noqa: E402
 from studies import navigation  # noqa: E402
-from studies.stats import interval  # noqa: E402
+from studies.plumbing import runner  # noqa: E402
+from studies.plumbing.stats import interval  # noqa: E402
 
 RADIUS = 0.05  # choice 1
 HELD_OUT_GOALS, HELD_OUT_SEED = 100, 20221128  # choice 7: training goals come from default_rng([seed, 1]) instead
 ROOMS = {"DoorMaze": (2, 1), "4RoomMaze": (2, 2), "9RoomMaze": (3, 3)}  # rooms along x and y (choice 8)
 BASELINES = ("untrained", "flat")
+NavigationAlgo = navigation.AlgoName
 
 
 @dataclass
@@ -78,7 +78,7 @@ class Args:
     the folder is replaced by each seed; the maze is the run's --env-id"""
     mazes: tuple[Literal["DoorMaze", "CenterMaze", "4RoomMaze", "9RoomMaze"], ...] = ()
     """mazes to run the baselines on besides those of --runs (the baselines run on every maze)"""
-    navigation: tuple[Literal["rest", "diayn", "diayn-i", "dads", "dads-i", "rest-parallel"], ...] = ()
+    navigation: tuple[NavigationAlgo, ...] = ()
     """algorithms whose skills are the navigation study's runs on every maze of --mazes
     (runs/navigation/<maze>/<algo>/<seed>); a run that is not there is trained first, as studies/navigation.py
     trains it, and recorded in results/navigation.json (so a fresh clone can go on with --skip-existing); not
@@ -286,27 +286,17 @@ def train_policy(args, agent, task, thresholds, evaluate):
             curve += [dict(env_steps=task.env_steps, **evaluate(agent))] * due
         if task.env_steps >= args.total_timesteps:
             return curve
-        steps = {key: [] for key in ("obs", "actions", "logprobs", "values", "rewards", "terminated", "truncated",
-                                     "real_next")}
+        steps = {key: [] for key in rest.Rollout._fields}
         for _ in range(T):
             action, logprob, value, env_action = rest.act(args, [agent], torch.as_tensor(obs), z)
             next_obs, reward, terminated, truncated, infos = task.step(env_action)
-            for key, item in zip(steps, (obs, action, logprob, value, reward.astype(np.float32), terminated,
-                                         truncated, infos.get("final_obs", next_obs))):
+            for key, item in zip(rest.Rollout._fields, (obs, infos.get("final_obs", next_obs), z, action, logprob,
+                                                        value, reward.astype(np.float32), terminated, truncated)):
                 steps[key].append(torch.as_tensor(item))
             obs = next_obs
-        rollout = {key: torch.stack(items) for key, items in steps.items()}  # each [T, E, ...]
-        with torch.no_grad():  # a time limit is no end: bootstrap from the value of the real last state
-            bootstrap = rollout["truncated"] & ~rollout["terminated"]
-            final_values = torch.where(bootstrap, agent.value(rollout["real_next"]), 0.0)
-            next_value = agent.value(torch.as_tensor(obs))
-        advantages, returns = rest.compute_gae(rollout["rewards"] + args.gamma * final_values, rollout["values"],
-                                               next_value, rollout["terminated"] | rollout["truncated"],
-                                               args.gamma, args.gae_lambda)
-        samples = [t.flatten(0, 1) for t in (rollout["obs"], rollout["actions"], rollout["logprobs"],
-                                             rollout["values"], advantages, returns)]
-        rest.ppo_update(args, agent, optimizer, *samples, E * T // args.num_minibatches)
-        agent.obs_rms.update(samples[0])  # only now: the PPO ratio starts at 1 under the rollout's normaliser
+        rollout = rest.Rollout(**{key: torch.stack(items) for key, items in steps.items()})  # each [T, E, ...]
+        rest.ppo_iteration(args, [agent], [optimizer], rollout, rollout.obs.flatten(0, 1),
+                           rollout.next_obs.flatten(0, 1), rollout.env_rewards, torch.as_tensor(obs), z, task.env_steps)
 
 
 def run_method(method, folder, seed, env_id, maze, goals, args):
@@ -364,21 +354,20 @@ def sources_per_maze(args):
 
 
 def navigation_run(maze, algo, seed, args):
-    """Train the navigation study's run of maze x algo x seed where its folder holds no finished run, exactly as
+    """Train the navigation study's run of maze x algo x seed where its folder holds no finished run, as
     `studies/navigation.py --skip-existing` would, and record it in its results file unless that file has the run
     already (a fresh clone has the entries but not the folders): the entry recorded first stays, and a re-run's
     differences are printed (the same seed on another CPU can round differently and train to other skills)."""
-    study = navigation.Args(mazes=(maze,), algos=(algo,), seeds=(seed,), skip_existing=True,
-                            total_timesteps=args.navigation_timesteps)
-    result, reused = navigation.run_one(maze, algo, seed, study)
-    if result is None:
-        sys.exit(f"downstream.py: the navigation run {navigation.run_dir(maze, algo, seed)} failed (its stdout.log)")
-    if reused:
+    options = navigation.Args(total_timesteps=args.navigation_timesteps)
+    study, job = navigation.study(options), navigation.job(maze, algo, seed, options)
+    if runner.finished_folder(job) is not None:
         return
-    recorded = navigation.recorded_run((maze, algo, seed), study)
-    if recorded is None:
-        navigation.record(navigation.entry_of((maze, algo, seed), result, study), study)
-    elif recorded["state_coverage_repeats"] != result["state_coverage_repeats"]:
+    with runner.holding(study.results):
+        recorded = next((e for e in runner.saved_entries(study) if runner.is_run(e, job)), None)
+        result = runner.train(study, job, resume=True, recording=recorded is None)
+    if result is None:
+        sys.exit(f"downstream.py: the navigation run {job.run_dir} failed (its stdout.log)")
+    if recorded is not None and recorded["state_coverage_repeats"] != result["state_coverage_repeats"]:
         print(f"{maze} {algo} seed {seed}: trained again for its skills, SC {result['state_coverage']:.2f} MI "
               f"{result['mutual_information']:.2f}; results/navigation.json keeps the run recorded first, SC "
               f"{recorded['state_coverage']:.2f} MI {recorded['mutual_information']:.2f}", flush=True)
@@ -422,12 +411,6 @@ def plot_curves(maze, table, path):
     plt.close(fig)
 
 
-def write_report(path, report):
-    os.makedirs(os.path.dirname(path) or ".", exist_ok=True)
-    text = json.dumps(report, indent=1, allow_nan=False).encode()
-    write_atomically(path, lambda f: f.write(text))
-
-
 def main(args):
     if min(args.k, args.num_envs, args.controller_steps, args.flat_steps, args.eval_every,
            args.total_timesteps) < 1 or not args.seeds:
@@ -436,36 +419,40 @@ def main(args):
     torch.set_num_threads(1)  # small networks: one thread is the fastest (docs/speed.md)
     for maze_name, (maze, env_id, sources) in sources_per_maze(args).items():
         path, goals = args.output.format(maze=maze_name), held_out_goals(maze)
-        settings, entries = settings_of(args, maze), {}
-        if args.skip_existing and os.path.isfile(path):
-            with open(path) as f:
-                entries = {key: e for key, e in json.load(f)["entries"].items() if e["settings"] == settings}
-        report = dict(maze=maze_name, settings=settings, rooms=ROOMS.get(maze_name),
-                      far_goals=int(far_goals(maze, goals).sum()), held_out_goals=goals.tolist(),
-                      command=" ".join(["python", "studies/downstream.py", *sys.argv[1:]]), entries=entries)
-        for seed in args.seeds:  # seed after seed: a study stopped early has every method at its first seeds
-            for method in [*sources, *BASELINES]:
-                folder = sources[method].replace("{seed}", str(seed)) if method in sources else None
-                key = f"{method}/{seed}"
-                if key in entries and entries[key]["skills"] == folder:
-                    print(f"{maze_name} {method} seed {seed}: reused", flush=True)
-                    continue
-                if method in args.navigation and maze_name in args.mazes:
-                    navigation_run(maze_name, method, seed, args)
-                entries[key] = entry = run_method(method, folder, seed, env_id, maze, goals, args)
-                write_report(path, report)  # each entry as soon as it finishes
-                print(f"{maze_name} {method} seed {seed}: success {entry['success']:.2f} after {entry['env_steps']} "
-                      f"env steps" + (f", any single skill {entry['any_skill_success']:.2f}" if method != "flat"
-                                      else "") + f" ({entry['train_seconds']:.0f}s)", flush=True)
-        report["aggregates"] = table = aggregate(entries)
-        write_report(path, report)
-        plot_curves(maze_name, table, os.path.splitext(path)[0] + ".png")
-        print(f"\n{maze_name:<14}{'success':>22}{'far goals':>22}{'any single skill':>22}   (mean [95% interval])")
-        for method, cell in table.items():
-            print(f"{method:<14}" + "".join(f"{cell[key]['mean']:>9.2f} [{cell[key]['ci95'][0]:.2f}, "
-                                            f"{cell[key]['ci95'][1]:.2f}]" if key in cell else f"{'-':>22}"
-                                            for key in ("success", "far_success", "any_skill_success")))
-        print(f"wrote {path} and its figure")
+        with runner.holding(path):
+            run_maze(maze_name, maze, env_id, sources, path, goals, args)
+
+
+def run_maze(maze_name, maze, env_id, sources, path, goals, args):
+    """One maze's methods x seeds, each entry written to `path` as soon as it finishes, then the aggregates."""
+    settings, recorded = settings_of(args, maze), runner.read_results(path, "downstream.py").get("entries", {})
+    entries = {key: e for key, e in recorded.items() if e["settings"] == settings} if args.skip_existing else {}
+    report = dict(maze=maze_name, settings=settings, rooms=ROOMS.get(maze_name),
+                  far_goals=int(far_goals(maze, goals).sum()), held_out_goals=goals.tolist(),
+                  command=" ".join(["python", "studies/downstream.py", *sys.argv[1:]]), entries=entries)
+    for seed in args.seeds:  # seed after seed: a study stopped early has every method at its first seeds
+        for method in [*sources, *BASELINES]:
+            folder = sources[method].replace("{seed}", str(seed)) if method in sources else None
+            key = f"{method}/{seed}"
+            if key in entries and entries[key]["skills"] == folder:
+                print(f"{maze_name} {method} seed {seed}: reused", flush=True)
+                continue
+            if method in args.navigation and maze_name in args.mazes:
+                navigation_run(maze_name, method, seed, args)
+            entries[key] = entry = run_method(method, folder, seed, env_id, maze, goals, args)
+            runner.write_json(path, report)  # each entry as soon as it finishes
+            print(f"{maze_name} {method} seed {seed}: success {entry['success']:.2f} after {entry['env_steps']} "
+                  f"env steps" + (f", any single skill {entry['any_skill_success']:.2f}" if method != "flat"
+                                  else "") + f" ({entry['train_seconds']:.0f}s)", flush=True)
+    report["aggregates"] = table = aggregate(entries)
+    runner.write_json(path, report)
+    plot_curves(maze_name, table, os.path.splitext(path)[0] + ".png")
+    print(f"\n{maze_name:<14}{'success':>22}{'far goals':>22}{'any single skill':>22}   (mean [95% interval])")
+    for method, cell in table.items():
+        print(f"{method:<14}" + "".join(f"{cell[key]['mean']:>9.2f} [{cell[key]['ci95'][0]:.2f}, "
+                                        f"{cell[key]['ci95'][1]:.2f}]" if key in cell else f"{'-':>22}"
+                                        for key in ("success", "far_success", "any_skill_success")))
+    print(f"wrote {path} and its figure")
 
 
 if __name__ == "__main__":

@@ -63,18 +63,11 @@ def episode_states(run_dir, skills):
     args, training, views = rest.load_run(run_dir)
     generator = torch.Generator().manual_seed(rest.seed_of(args, "video actions"))
     env = gym.make(args.env_id, render_mode="rgb_array", **{rest.POSITIONS: False})
-    data, states = env.unwrapped.data, {}
-    for i in range(args.num_skills):
-        obs, _ = env.reset(seed=rest.seed_of(args, "video", i))
-        path, done, z = [(data.qpos.copy(), data.qvel.copy())], False, torch.full((1,), i)
-        while not done:
-            obs_t = torch.as_tensor(views.encode(obs[None])[:, views.policy])
-            obs, _, terminated, truncated, _ = env.step(rest.act(args, training.skills, obs_t, z, generator)[3][0])
-            path.append((data.qpos.copy(), data.qvel.copy()))
-            done = terminated or truncated
-        if i in skills:
-            states[i] = path
-    return env, states
+    data = env.unwrapped.data
+    paths = [rest.skill_episode(args, training, views, env, i, generator, lambda env: (data.qpos.copy(),
+                                                                                         data.qvel.copy()))
+             for i in range(args.num_skills)]  # every skill in order: the one generator runs on through them
+    return env, {i: paths[i] for i in skills}
 
 
 def rendered(env, states, picks, pixels=None):

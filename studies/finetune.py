@@ -18,8 +18,8 @@ interval) and finetune_<env>.png (the mean curve per method, shaded its interval
 import json
 import os
 import sys
-import threading
 from dataclasses import dataclass
+from functools import partial
 from pathlib import Path
 
 import matplotlib
@@ -31,13 +31,12 @@ import tyro  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
-from runs import write_atomically  # noqa: E402
-from studies.runner import rest_version, run_in_folder, run_jobs  # noqa: E402
-from studies.stats import interval  # noqa: E402
+from studies.plumbing import runner  # noqa: E402
+from studies.plumbing.stats import interval  # noqa: E402
 
 
 @dataclass
-class Args:
+class Args(runner.Options):
     env_id: str = "Hopper-v4"
     sources: tuple[str, ...] = ("rest", "diayn")
     """algorithms whose best skill is fine-tuned, from results/checkpoints/<env>__<algo>"""
@@ -45,13 +44,6 @@ class Args:
     total_timesteps: int = 409_600
     """env steps of every run (200 PPO iterations of 2,048)"""
     checkpoints: str = "results/checkpoints"
-    workers: int = 2
-    """runs at once, one process per core"""
-    skip_existing: bool = False
-    """reuse runs of these settings in the results file (a killed study goes on)"""
-
-
-results_lock = threading.Lock()  # runs finishing in parallel threads each add their entry
 
 
 def best_skill(folder):
@@ -60,53 +52,30 @@ def best_skill(folder):
         return int(np.argmax(json.load(f)["episodic_return"]))
 
 
-def command(method, seed, args, run_dir):
-    """The rest.py command of one run; method: 'scratch' or a source algorithm."""
-    flags = [] if method == "scratch" else [
-        "--init-from", os.path.join(args.checkpoints, f"{args.env_id}__{method}"),
-        "--init-skill", str(best_skill(os.path.join(args.checkpoints, f"{args.env_id}__{method}")))]
-    return [sys.executable, str(ROOT / "rest.py"), "--env-id", args.env_id, "--algo", "ppo", "--seed", str(seed),
-            "--total-timesteps", str(args.total_timesteps), "--eval-every-rounds", "2",
-            "--runs-dir", os.path.dirname(run_dir), "--run-name", os.path.basename(run_dir), *flags]
+def job(method, seed, args):
+    """One run; method: 'scratch' or a source algorithm, whose best skill the run starts from."""
+    source = None if method == "scratch" else os.path.join(args.checkpoints, f"{args.env_id}__{method}")
+    skill = None if source is None else best_skill(source)
+    directory = os.path.join("runs", "finetune", args.env_id, method, str(seed))
+    return runner.Job(f"{method} seed {seed}", dict(method=method, seed=seed),
+                      dict(env_id=args.env_id, method=method, seed=seed, total_timesteps=args.total_timesteps,
+                           init_skill=skill), directory,
+                      [str(ROOT / "rest.py"), "--env-id", args.env_id, "--algo", "ppo", "--seed", str(seed),
+                       "--total-timesteps", str(args.total_timesteps), "--eval-every-rounds", "2",
+                       "--runs-dir", os.path.dirname(directory), "--run-name", os.path.basename(directory),
+                       *([] if source is None else ["--init-from", source, "--init-skill", str(skill)])])
+
+
+def entry_of(job, finished):
+    """A run's line in the results file: what ran and its return at every evaluation."""
+    with open(os.path.join(job.run_dir, "eval_history.jsonl")) as f:
+        history = [json.loads(line) for line in f]
+    return dict(job.key, rest_py=finished["rest_py"], env_steps=[h["env_steps"] for h in history],
+                returns=[float(h["episodic_return"][0]) for h in history])
 
 
 def results_path(args):
     return os.path.join("results", f"finetune_{args.env_id.split('-')[0].lower()}.json")
-
-
-def saved_entries(args):
-    if not os.path.isfile(results_path(args)):
-        return []
-    with open(results_path(args)) as f:
-        return json.load(f)["runs"]
-
-
-def settings(method, seed, args):
-    """What makes two runs the same run: a reused entry must match all of it."""
-    source = None if method == "scratch" else os.path.join(args.checkpoints, f"{args.env_id}__{method}")
-    return dict(env_id=args.env_id, method=method, seed=seed, total_timesteps=args.total_timesteps,
-                init_skill=None if source is None else best_skill(source))
-
-
-def run_one(method, seed, args):
-    """(the run's entry or None if it failed, whether it was reused)."""
-    wanted = settings(method, seed, args)
-    if args.skip_existing:
-        for entry in saved_entries(args):
-            if all(entry[key] == value for key, value in wanted.items()):
-                return entry, True
-    run_dir = os.path.join("runs", "finetune", args.env_id, method, str(seed))
-    if run_in_folder(command(method, seed, args, run_dir), run_dir, f"{method} seed {seed}",
-                     args.skip_existing) is None:
-        return None, False
-    with open(os.path.join(run_dir, "eval_history.jsonl")) as f:
-        history = [json.loads(line) for line in f]
-    entry = dict(wanted, rest_py=rest_version(), env_steps=[h["env_steps"] for h in history],
-                 returns=[float(h["episodic_return"][0]) for h in history])
-    with results_lock:
-        runs = [e for e in saved_entries(args) if not all(e[k] == v for k, v in wanted.items())] + [entry]
-        write_report(runs, args)
-    return entry, False
 
 
 def summarise(runs, args):
@@ -124,15 +93,10 @@ def summarise(runs, args):
     return table
 
 
-def write_report(runs, args):
-    report = dict(command=" ".join(["python", "studies/finetune.py", *sys.argv[1:]]),
-                  metrics="return: gym's, mean of 3 evaluation rollouts of the PPO policy at each evaluation; "
-                          "intervals: 95% percentile bootstrap over seeds",
-                  summary=summarise(runs, args), runs=sorted(runs, key=lambda r: (r["seed"], r["method"])))
-    os.makedirs("results", exist_ok=True)
-    text = json.dumps(report, indent=1).encode()
-    write_atomically(results_path(args), lambda f: f.write(text))
-    return report
+def report_of(runs, previous, args, **extra):
+    return dict(metrics="return: gym's, mean of 3 evaluation rollouts of the PPO policy at each evaluation; "
+                        "intervals: 95% percentile bootstrap over seeds",
+                summary=summarise(runs, args), **extra, runs=sorted(runs, key=lambda r: (r["seed"], r["method"])))
 
 
 def plot(table, args, path):
@@ -155,24 +119,19 @@ def main(args):
         folder = os.path.join(args.checkpoints, f"{args.env_id}__{method}")
         if not os.path.isfile(os.path.join(folder, "eval.json")):
             sys.exit(f"finetune.py: no finished run in {folder} (python studies/locomotion.py makes it)")
-    jobs = [(method, seed) for seed in args.seeds for method in ("scratch", *args.sources)]
-
-    def job(spec):
-        entry, reused = run_one(*spec, args)
-        status = "failed" if entry is None else f"final return {entry['returns'][-1]:.0f}"
-        print(f"{spec[0]} seed {spec[1]}: {status}{' (reused)' if reused else ''}", flush=True)
-        return entry
-
-    entries = run_jobs(jobs, job, args.workers)
-    with results_lock:
-        report = write_report(saved_entries(args), args)
+    jobs = [job(method, seed, args) for seed in args.seeds for method in ("scratch", *args.sources)]
+    finetune = runner.Study("finetune", results_path(args), entry_of,
+                            partial(report_of, args=args),
+                            lambda entry: f"final return {entry['returns'][-1]:.0f}")
+    with runner.holding(finetune.results):
+        runs, failed = runner.run(finetune, jobs, args)
+        report = runner.finish(finetune, jobs, runs, failed=failed)
     plot(report["summary"], args, results_path(args)[:-len(".json")] + ".png")
     for method, cell in report["summary"].items():
         final = cell["final_return"]
         print(f"{method:>8}: final return {final['mean']:.0f} [{final['ci95'][0]:.0f}, {final['ci95'][1]:.0f}] "
               f"over seeds {final['per_seed']}")
-    if any(entry is None for entry in entries):
-        sys.exit(1)
+    runner.exit_if_failed(failed)
 
 
 if __name__ == "__main__":

@@ -25,9 +25,8 @@ import json
 import os
 import shlex
 import sys
-import threading
-import time
 from dataclasses import dataclass
+from functools import partial
 from pathlib import Path
 from typing import Literal
 
@@ -36,9 +35,8 @@ import tyro
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
-from runs import write_atomically  # noqa: E402
-from studies.runner import rest_version, run_in_folder, run_jobs  # noqa: E402
-from studies.stats import interval  # noqa: E402
+from studies.plumbing import runner  # noqa: E402
+from studies.plumbing.stats import interval  # noqa: E402
 
 # test: {arm: (env id, algorithm, further rest.py flags, env steps)}, and the locomotion study's robot it is set beside
 TESTS = {
@@ -57,63 +55,38 @@ CONTROLS = "results/locomotion.json"
 
 
 @dataclass
-class Args:
+class Args(runner.Options):
     tests: tuple[TestName, ...] = ("termination", "x_view", "alpha", "budget")
     seeds: tuple[int, ...] = (1, 2, 3)
-    workers: int = 2
-    """runs at once, one process per core"""
-    skip_existing: bool = False
-    """reuse the runs of these settings in the results file (a killed study goes on, also from a fresh clone)"""
     scale: float = 1.0
     """multiply every arm's env steps (a quick look: --scale 0.01); entries of other budgets are kept apart"""
     rest_args: str = ""
     """further rest.py flags for every run, as one string (entries of other flags are kept apart)"""
 
 
-results_lock = threading.Lock()
-
-
 def budget(arm_steps, args):
     return max(1, int(arm_steps * args.scale))
 
 
-def saved_entries():
-    if not os.path.isfile(RESULTS):
-        return []
-    with open(RESULTS) as f:
-        return json.load(f)["runs"]
-
-
-def spec_of(entry):
-    return entry["test"], entry["arm"], entry["seed"], entry["total_timesteps"], entry["rest_args"]
-
-
-def run_one(test, arm, seed, args):
-    """(the run's entry, or None if it failed; whether it was reused)."""
+def job(test, arm, seed, args):
     env_id, algo, flags, steps = TESTS[test][0][arm]
-    wanted = (test, arm, seed, budget(steps, args), args.rest_args)
-    if args.skip_existing:
-        entry = next((e for e in saved_entries() if spec_of(e) == wanted), None)
-        if entry is not None:
-            return entry, True
-    run_dir = os.path.join("runs", "halfcheetah", test, arm, str(seed))
-    command = [sys.executable, str(ROOT / "studies" / "variants.py"), "--env-id", env_id, "--algo", algo,
-               "--seed", str(seed), "--total-timesteps", str(wanted[3]), *flags, *shlex.split(args.rest_args),
-               "--runs-dir", os.path.dirname(run_dir), "--run-name", os.path.basename(run_dir)]
-    version, started = rest_version(), time.time()
-    resumed = run_in_folder(command, run_dir, f"{test} {arm} seed {seed}", args.skip_existing)
-    if resumed is None:
-        return None, False
-    with open(os.path.join(run_dir, "eval.json")) as f:
+    directory, spec = os.path.join("runs", "halfcheetah", test, arm, str(seed)), dict(test=test, arm=arm, seed=seed)
+    return runner.Job(f"{test} {arm} {seed}", spec,
+                      dict(spec, total_timesteps=budget(steps, args), rest_args=args.rest_args), directory,
+                      [str(ROOT / "studies" / "variants.py"), "--env-id", env_id, "--algo", algo, "--seed", str(seed),
+                       "--total-timesteps", str(budget(steps, args)), *flags, *shlex.split(args.rest_args),
+                       "--runs-dir", os.path.dirname(directory), "--run-name", os.path.basename(directory)])
+
+
+def entry_of(job, finished):
+    """A run's line in RESULTS: what ran (its command, rest.py's blob id, seconds) and its evaluation."""
+    env_id, algo, flags, _ = TESTS[job.spec["test"]][0][job.spec["arm"]]
+    with open(os.path.join(job.run_dir, "eval.json")) as f:
         result = json.load(f)
-    entry = dict(zip(("test", "arm", "seed", "total_timesteps", "rest_args"), wanted), env_id=env_id, algo=algo,
-                 flags=list(flags), rest_py=version, seconds=time.time() - started,
-                 command=" ".join(["python", "studies/variants.py", *command[2:-4]]),
-                 **{key: result[key] for key in ("x_coverage", "max_abs_x", "final_x", "forward", "backward",
-                                                 "in_place")}, **resumed)
-    with results_lock:
-        write_report([e for e in saved_entries() if spec_of(e) != wanted] + [entry], args)
-    return entry, False
+    return dict(job.key, env_id=env_id, algo=algo, flags=list(flags), rest_py=finished["rest_py"],
+                seconds=finished["seconds"], command=" ".join(["python", "studies/variants.py", *job.command[1:-4]]),
+                **{key: result[key] for key in ("x_coverage", "max_abs_x", "final_x", "forward", "backward",
+                                                "in_place")}, **({"resumed": True} if finished.get("resumed") else {}))
 
 
 def cell(runs):
@@ -149,18 +122,13 @@ def summarise(runs, args):
     return table
 
 
-def write_report(runs, args):
-    report = dict(command=" ".join(["python", "studies/halfcheetah.py", *sys.argv[1:]]),
-                  rest_py_versions=sorted({r["rest_py"] for r in runs}),
-                  metrics="x_coverage: distinct 1 m cells of floor(x) over 3 evaluation rollouts of every skill; "
-                          "mean_max_abs_x: the mean over skills of max |x|; forward / backward / in place: a skill's "
-                          "mean final x > 0.5 m, < -0.5 m, between (all seeds' skills); intervals: 95% percentile "
-                          "bootstrap over seeds; controls: the locomotion study's runs (results/locomotion.json)",
-                  summary=summarise(runs, args), runs=sorted(runs, key=lambda r: (r["test"], r["arm"], r["seed"])))
-    os.makedirs("results", exist_ok=True)
-    text = json.dumps(report, indent=1).encode()
-    write_atomically(RESULTS, lambda f: f.write(text))
-    return report
+def report_of(runs, previous, args, **extra):
+    return dict(metrics="x_coverage: distinct 1 m cells of floor(x) over 3 evaluation rollouts of every skill; "
+                        "mean_max_abs_x: the mean over skills of max |x|; forward / backward / in place: a skill's "
+                        "mean final x > 0.5 m, < -0.5 m, between (all seeds' skills); intervals: 95% percentile "
+                        "bootstrap over seeds; controls: the locomotion study's runs (results/locomotion.json)",
+                summary=summarise(runs, args), **extra,
+                runs=sorted(runs, key=lambda r: (r["test"], r["arm"], r["seed"])))
 
 
 def line(name, c):
@@ -172,20 +140,13 @@ def line(name, c):
 
 def main(args):
     # seed after seed, the tests in the order given: a study stopped early has every test at its first seeds
-    jobs = [(test, arm, seed) for seed in args.seeds for test in args.tests for arm in TESTS[test][0]]
-    print(f"{len(jobs)} runs, {args.workers} at a time", flush=True)
-
-    def job(spec):
-        t0 = time.time()
-        entry, reused = run_one(*spec, args)
-        status = "failed" if entry is None else f"x_coverage {entry['x_coverage']}"
-        print(f"{' '.join(map(str, spec))}: {status} ({'reused' if reused else f'{time.time() - t0:.0f}s'})",
-              flush=True)
-        return entry
-
-    entries = run_jobs(jobs, job, args.workers)
-    with results_lock:
-        report = write_report(saved_entries(), args)
+    jobs = [job(test, arm, seed, args) for seed in args.seeds for test in args.tests for arm in TESTS[test][0]]
+    print(f"{len(jobs)} runs, {runner.where(args)}", flush=True)
+    halfcheetah = runner.Study("halfcheetah", RESULTS, entry_of, partial(report_of, args=args),
+                               lambda entry: f"x_coverage {entry['x_coverage']}")
+    with runner.holding(RESULTS):
+        runs, failed = runner.run(halfcheetah, jobs, args)
+        report = runner.finish(halfcheetah, jobs, runs, failed=failed)
     print(f"\n{'':<24}{'x coverage (cells)':<22}{'mean max |x| (m)':<18}fwd/back/in place")
     for test, row in report["summary"].items():
         print(f"{test} (control: {row['control_env']}, the locomotion study)")
@@ -194,8 +155,7 @@ def main(args):
         for algo, c in row["controls"].items():
             print(line(f"control {algo}", c))
     print(f"wrote {RESULTS}")
-    if any(entry is None for entry in entries):
-        sys.exit(1)
+    runner.exit_if_failed(failed)
 
 
 if __name__ == "__main__":

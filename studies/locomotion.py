@@ -18,13 +18,12 @@ Runs go to runs/locomotion/<env>/<algo>/<seed> (log in stdout.log). Writes, in .
 import json
 import os
 import shlex
-import shutil
 import sys
-import threading
 import time
 from dataclasses import dataclass
+from functools import partial
 from pathlib import Path
-from typing import Literal, Optional
+from typing import Literal
 
 import matplotlib
 
@@ -37,62 +36,36 @@ import tyro
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 import rest  # noqa: E402
-from runs import write_atomically  # noqa: E402
-from studies import cluster  # noqa: E402
-from studies.runner import (finished_and_failed, print_failure, reporting, rest_version,  # noqa: E402
-                            run_jobs, start_or_resume, train)
-from studies.stats import interval  # noqa: E402
+import runs  # noqa: E402
+from studies.plumbing import runner  # noqa: E402
+from studies.plumbing.stats import interval  # noqa: E402
+
+ALGOS = tuple(name for name in rest.ALGORITHMS if name != "ppo")
 
 
 @dataclass
-class Args:
+class Args(runner.Options):
     env_ids: tuple[str, ...] = ("Hopper-v4", "HalfCheetah-v4", "Walker2d-v4")
     """MuJoCo locomotion ids rest.py accepts (also Ant-v5, Swimmer-v4, ...: any env taking
     exclude_current_positions_from_observation)"""
-    algos: tuple[Literal["rest", "diayn", "dads"], ...] = ("rest", "diayn", "dads")
-    """algorithms, each with rest.py's default networks (ReST independent, DIAYN / DADS shared)"""
+    algos: tuple[Literal[ALGOS], ...] = ("rest", "diayn", "dads")
+    """algorithms, each a row of rest.py's ALGORITHMS (ReST independent networks, DIAYN / DADS shared)"""
     seeds: tuple[int, ...] = (1, 2, 3)
     total_timesteps: int = rest.PRESETS["mujoco"]["total_timesteps"]
     """environment steps of every run, every algorithm alike (rest.py's MuJoCo default)"""
-    workers: int = 2
-    """runs at once, one process per core"""
-    skip_existing: bool = False
-    """reuse runs that finished (their rest.py exited 0 after this budget); a run a stopped study left unfinished
-    goes on from its last checkpoint; others start afresh"""
     rest_args: str = ""
     """further rest.py flags for every run, as one string: --rest-args="--num-skills 4 --alpha 1" """
     ship_checkpoints: bool = False
     """write the first seed's runs to results/checkpoints also at other settings than rest.py's MuJoCo defaults
     (which always do)"""
-    ray_address: Optional[str] = None
-    """run every run as a task on this Ray cluster (its head's host:port, or auto) instead of --workers
-    local processes; the run folders, results and figures are those of a local study (docs/cluster.md)"""
-    ray_node_ip: Optional[str] = None
-    """this machine's address in the Ray cluster, where Ray cannot tell it (several interfaces, loopback)"""
-    ray_cpus_per_run: int = 1
-    """CPUs each run's Ray task asks for (and its torch threads); a run with --cuda in --rest-args asks for a GPU"""
 
 
 RESULTS = os.path.join("results", "locomotion.json")
 METRICS = ("env_steps", "x_coverage", "forward", "backward", "in_place", "max_abs_x", "final_x", "episodic_return")
-results_lock = threading.Lock()  # the runs finishing in parallel threads each add their entry to RESULTS
 
 
 def run_dir(env_id, algo, seed):
     return os.path.join("runs", "locomotion", env_id, algo, str(seed))
-
-
-def saved_entries():
-    """The runs recorded in results/locomotion.json so far (each written as soon as it finished)."""
-    if not os.path.isfile(RESULTS):
-        return []
-    with open(RESULTS) as f:
-        return json.load(f)["runs"]
-
-
-def key(entry):
-    """What makes two entries the same run: robot, algorithm, seed, budget and the further rest.py flags."""
-    return entry["env_id"], entry["algo"], entry["seed"], entry["total_timesteps"], entry["rest_args"]
 
 
 def figure_path(args):
@@ -110,25 +83,18 @@ def ships(args):
                                      and not args.rest_args)
 
 
-def finished_run(spec, args):
-    """With --skip-existing, a run that finished with this budget and these flags: (its entry in RESULTS, False),
-    the first seed's only where its checkpoint is in results/checkpoints; or (its entry from its run folder's
-    finished.json and eval.json, True); else (None, False)."""
-    if not args.skip_existing:
-        return None, False
-    for entry in saved_entries():
-        if key(entry) == (*spec, args.total_timesteps, args.rest_args) and (
-                spec[2] != args.seeds[0] or not ships(args) or shipped_matches(entry)):
-            return entry, False
-    path = os.path.join(run_dir(*spec), "finished.json")
-    if not os.path.isfile(path):
-        return None, False
-    with open(path) as f:
-        finished = json.load(f)
-    if (finished["total_timesteps"], finished["rest_args"]) != (args.total_timesteps, args.rest_args):
-        return None, False
-    with open(os.path.join(run_dir(*spec), "eval.json")) as f:
-        return entry_of(spec, json.load(f), finished), True
+def job(env_id, algo, seed, args):
+    """One run: robot, algorithm, seed; the same run also has this budget and these further rest.py flags."""
+    directory, spec = run_dir(env_id, algo, seed), dict(env_id=env_id, algo=algo, seed=seed)
+    return runner.Job(f"{env_id} {algo} {seed}", spec,
+                      dict(spec, total_timesteps=args.total_timesteps, rest_args=args.rest_args), directory,
+                      [str(ROOT / "rest.py"), "--env-id", env_id, "--algo", algo, "--seed", str(seed),
+                       "--total-timesteps", str(args.total_timesteps), "--runs-dir", os.path.dirname(directory),
+                       "--run-name", os.path.basename(directory), *shlex.split(args.rest_args)])
+
+
+def checkpoint_dir(env_id, algo):
+    return os.path.join("results", "checkpoints", f"{env_id}__{algo}")
 
 
 def shipped_matches(entry):
@@ -142,122 +108,46 @@ def shipped_matches(entry):
     return all(shipped.get(metric) == entry[metric] for metric in METRICS)
 
 
-def entry_of(spec, result, finished):
-    """A run's line in RESULTS: what ran (budget, flags, rest.py's blob id, seconds) and its evaluation."""
-    return dict(env_id=spec[0], algo=spec[1], seed=spec[2], **finished,
-                **{key: result[key] for key in METRICS + (("xy_coverage",) if "xy_coverage" in result else ())})
+def study(args):
+    def entry_of(job, finished):
+        """A run's line in RESULTS: what ran (budget, flags, rest.py's blob id, seconds) and its evaluation. The
+        first seed's run of the default study also goes to results/checkpoints, for evaluation."""
+        with open(os.path.join(job.run_dir, "eval.json")) as f:
+            result = json.load(f)
+        if job.spec["seed"] == args.seeds[0] and ships(args):
+            runs.copy_for_evaluation(job.run_dir, checkpoint_dir(job.spec["env_id"], job.spec["algo"]))
+        return dict(job.key, seconds=finished["seconds"], rest_py=finished["rest_py"],
+                    **({"resumed": True} if finished.get("resumed") else {}),
+                    **{key: result[key] for key in METRICS + (("xy_coverage",) if "xy_coverage" in result else ())})
+
+    def status(result):
+        return (f"x coverage {result['x_coverage']}, max |x| {np.mean(result['max_abs_x']):.2f} m mean, "
+                f"{max(result['max_abs_x']):.2f} m best")
+
+    return runner.Study("locomotion", RESULTS, entry_of, partial(report_of, args=args), status,
+                        reusable=lambda job, entry: entry["seed"] != args.seeds[0] or not ships(args)
+                        or shipped_matches(entry))
 
 
-def record(entry, args, in_folder):
-    """Add a finished run to RESULTS at once (a killed study keeps it), its summary recomputed. in_folder: the run
-    is in its run folder (trained now, or found finished there); then the first seed's run of the default study
-    also goes to results/checkpoints for evaluation."""
-    spec = (entry["env_id"], entry["algo"], entry["seed"])
-    if in_folder and entry["seed"] == args.seeds[0] and ships(args):
-        export_for_evaluation(run_dir(*spec), checkpoint_dir(*spec[:2]))
-    with results_lock:
-        write_report([e for e in saved_entries() if key(e) != key(entry)] + [entry], args)
+def key(entry):
+    """What makes two entries the same run: robot, algorithm, seed, budget and the further rest.py flags."""
+    return entry["env_id"], entry["algo"], entry["seed"], entry["total_timesteps"], entry["rest_args"]
 
 
-def checkpoint_dir(env_id, algo):
-    return os.path.join("results", "checkpoints", f"{env_id}__{algo}")
-
-
-def write_report(runs, args, **extra):
+def report_of(runs, previous, args, **extra):
     """RESULTS: every run; `summary`, this study's settings (budget and --rest-args) summarised; `summaries`, every
     setting the file holds, each summarised over its own runs, rest.py's MuJoCo defaults first."""
-    runs = sorted(runs, key=lambda e: (e["seed"], e["env_id"], ("rest", "diayn", "dads").index(e["algo"])))
+    runs = sorted(runs, key=lambda e: (e["seed"], e["env_id"], list(rest.ALGORITHMS).index(e["algo"])))
     default = (rest.PRESETS["mujoco"]["total_timesteps"], "")
     settings = sorted({key(e)[3:] for e in runs}, key=lambda setting: (setting != default, setting))
     summaries = [dict(total_timesteps=steps, rest_args=flags,
                       summary=summarise([e for e in runs if key(e)[3:] == (steps, flags)]))
                  for steps, flags in settings]
-    report = dict(command=" ".join(["python", "studies/locomotion.py", *sys.argv[1:]]),
-                  rest_py_versions=sorted({e["rest_py"] for e in runs}),
-                  metrics="x_coverage: distinct 1 m cells of floor(x) over 3 evaluation rollouts of every skill "
-                          "(xy_coverage: of (floor(x), floor(y))); forward / backward / in place: a skill's mean "
-                          "final x > 0.5 m, < -0.5 m, between; intervals: 95% percentile bootstrap over seeds",
-                  summary=summarise([e for e in runs if key(e)[3:] == (args.total_timesteps, args.rest_args)]),
-                  summaries=summaries, **extra, runs=runs)
-    os.makedirs("results", exist_ok=True)
-    text = json.dumps(report, indent=1).encode()
-    write_atomically(RESULTS, lambda f: f.write(text))
-    return report
-
-
-def start_afresh(spec, args):
-    """Empty the run's folder (runner.start_or_resume, never resuming); return the rest.py command that trains and
-    evaluates the run (a Ray task's)."""
-    return start_or_resume(command_of(spec, args), run_dir(*spec), False)
-
-
-def command_of(spec, args):
-    """The rest.py command that trains and evaluates the run in its folder."""
-    env_id, algo, seed = spec
-    directory = run_dir(*spec)
-    return [sys.executable, str(ROOT / "rest.py"), "--env-id", env_id, "--algo", algo, "--seed", str(seed),
-            "--total-timesteps", str(args.total_timesteps), "--runs-dir", os.path.dirname(directory),
-            "--run-name", os.path.basename(directory), *shlex.split(args.rest_args)]
-
-
-def ended(spec, code, args, seconds, resumed=False):
-    """The run's entry (and finished.json recording how it ran, in its folder), or None if it failed, its log's end
-    printed. resumed: the run went on from a stopped study's checkpoint, and `seconds` counts from there."""
-    directory = run_dir(*spec)
-    if code != 0:
-        return print_failure(" ".join(map(str, spec)), code, directory)
-    finished = dict(total_timesteps=args.total_timesteps, rest_args=args.rest_args, seconds=seconds,
-                    rest_py=rest_version(), **({"resumed": True} if resumed else {}))
-    with open(os.path.join(directory, "finished.json"), "w") as f:
-        json.dump(finished, f)
-    with open(os.path.join(directory, "eval.json")) as f:
-        entry = entry_of(spec, json.load(f), finished)
-    record(entry, args, in_folder=True)
-    return entry
-
-
-def run_one(spec, args):
-    """(the run's entry or None if it failed, whether a finished run was reused)."""
-    result, in_folder = finished_run(spec, args)
-    if result is not None:
-        record(result, args, in_folder)  # a run found in its folder only: into RESULTS now
-        return result, True
-    command, start = start_or_resume(command_of(spec, args), run_dir(*spec), args.skip_existing), time.time()
-    code = train(command, run_dir(*spec))
-    return ended(spec, code, args, time.time() - start, resumed="--resume" in command), False
-
-
-def run_on_ray(jobs, args):
-    """--ray-address: every run not reused is a Ray task (studies/cluster.py), its files written back into its
-    run folder. Returns (entry or None, reused) per job, as run_one does; a run Ray lost is None."""
-    results = []
-    for spec in jobs:
-        entry, in_folder = finished_run(spec, args)
-        if entry is not None:
-            record(entry, args, in_folder)
-        results.append((entry, True))
-    fresh = [k for k, (result, _) in enumerate(results) if result is None]
-    runs = []
-    for k in fresh:
-        command = start_afresh(jobs[k], args)
-        if "--threads" not in shlex.split(args.rest_args):
-            command += ["--threads", str(args.ray_cpus_per_run)]
-        runs.append((run_dir(*jobs[k]), command))
-    for index, code, node, seconds in cluster.run_on_ray(runs, args.ray_address, args.ray_node_ip,
-                                                         args.ray_cpus_per_run):
-        spec = jobs[fresh[index]]
-        if code is None:
-            print(f"LOST {' '.join(map(str, spec))} on the Ray cluster: {node}", flush=True)
-        results[fresh[index]] = (None if code is None else ended(spec, code, args, seconds), False)
-        print(status_line(spec, results[fresh[index]][0], f"{seconds:.0f}s on {node}"), end="", flush=True)
-    return results
-
-
-def status_line(spec, result, took):
-    status = "failed" if result is None else (f"x coverage {result['x_coverage']}, max |x| "
-                                              f"{np.mean(result['max_abs_x']):.2f} m mean, "
-                                              f"{max(result['max_abs_x']):.2f} m best")
-    return f"{' '.join(map(str, spec))}: {status} ({took})\n"  # one write per line
+    return dict(metrics="x_coverage: distinct 1 m cells of floor(x) over 3 evaluation rollouts of every skill "
+                        "(xy_coverage: of (floor(x), floor(y))); forward / backward / in place: a skill's mean "
+                        "final x > 0.5 m, < -0.5 m, between; intervals: 95% percentile bootstrap over seeds",
+                summary=summarise([e for e in runs if key(e)[3:] == (args.total_timesteps, args.rest_args)]),
+                summaries=summaries, **extra, runs=runs)
 
 
 def trajectories(directory):
@@ -269,13 +159,6 @@ def trajectories(directory):
     return [[r[:, :max(views.positions, 1)] for r in skill] for skill in rollouts]
 
 
-def export_for_evaluation(directory, target):
-    """The checkpoint without optimiser states: all `--eval` and the notebooks need, a few MB."""
-    payload = torch.load(os.path.join(directory, "checkpoint.pt"), map_location="cpu", weights_only=False)
-    payload["optimizers"] = []
-    os.makedirs(target, exist_ok=True)
-    torch.save(payload, os.path.join(target, "checkpoint.pt"))
-    shutil.copy(os.path.join(directory, "eval.json"), os.path.join(target, "eval.json"))
 
 
 def summarise(runs):
@@ -283,7 +166,7 @@ def summarise(runs):
     per-seed values with the mean and its 95% bootstrap interval; the forward / backward / in-place counts summed."""
     table = {}
     for env_id in dict.fromkeys(r["env_id"] for r in runs):
-        for algo in ("rest", "diayn", "dads"):
+        for algo in rest.ALGORITHMS:
             here = [r for r in runs if r["env_id"] == env_id and r["algo"] == algo]
             if not here:
                 continue
@@ -314,15 +197,11 @@ def plot_figure6(paths, env_ids, algos, seed, path):
                     ax.plot(*(r.T if r.shape[1] > 1 else (r[:, 0],)), color=f"C{skill % 10}", lw=0.8)
             planar = paths[env_id, algo][0][0].shape[1] == 1
             ax.set(xlabel="time step" if planar else "x (m)", ylabel="x (m)" if planar else "y (m)",
-                   title=f"{env_id}: {rest_label(algo)}")
+                   title=f"{env_id}: {rest.ALGORITHMS[algo].label}")
     fig.suptitle(f"Figure 6: every skill's position, 3 evaluation rollouts each (seed {seed})")
     fig.tight_layout()
     fig.savefig(path, dpi=90)
     plt.close(fig)
-
-
-def rest_label(algo):
-    return {"rest": "ReST", "diayn": "DIAYN", "dads": "DADS"}[algo]
 
 
 def main(args):
@@ -332,44 +211,34 @@ def main(args):
             sys.exit(f"locomotion.py: --env-ids must be MuJoCo locomotion ids, got {env_id!r}")
     start = time.time()
     # seed after seed: a study stopped early has every robot and algorithm at its first seeds
-    jobs = [(env_id, algo, seed) for seed in args.seeds for env_id in args.env_ids for algo in args.algos]
-    where = f"on the Ray cluster at {args.ray_address}" if args.ray_address else f"{args.workers} at a time"
-    print(f"{len(jobs)} runs of {args.total_timesteps:,} env steps, {where}", flush=True)
-
-    if args.ray_address is None:
-        results = run_jobs(jobs, reporting(lambda spec: run_one(spec, args), status_line), args.workers)
-    else:
-        results = run_on_ray(jobs, args)
-    runs, failed = finished_and_failed(jobs, results, ("env_id", "algo", "seed"))
-    first = args.seeds[0]
-    folders = {(r["env_id"], r["algo"]): checkpoint_dir(r["env_id"], r["algo"]) if ships(args) else
-               run_dir(r["env_id"], r["algo"], first) for r in runs if r["seed"] == first}  # Figure 6's runs
-    folders = {pair: f for pair, f in folders.items() if os.path.isfile(os.path.join(f, "checkpoint.pt"))}
-    if folders:
-        plot_figure6({pair: trajectories(f) for pair, f in folders.items()}, args.env_ids, args.algos, first,
-                     figure_path(args))
-    with results_lock:  # every run recorded so far, these and any of other robots or seeds
-        this = {(*spec, args.total_timesteps, args.rest_args) for spec in jobs}
-        others = [e for e in saved_entries() if key(e) not in this]
-        report = write_report(others + [{k: v for k, v in r.items() if k != "reused"} for r in runs], args,
-                              wall_seconds=time.time() - start, failed=failed)
+    jobs = [job(env_id, algo, seed, args) for seed in args.seeds for env_id in args.env_ids for algo in args.algos]
+    print(f"{len(jobs)} runs of {args.total_timesteps:,} env steps, {runner.where(args)}", flush=True)
+    locomotion = study(args)
+    with runner.holding(RESULTS):
+        runs, failed = runner.run(locomotion, jobs, args)
+        first = args.seeds[0]
+        folders = {(r["env_id"], r["algo"]): checkpoint_dir(r["env_id"], r["algo"]) if ships(args) else
+                   run_dir(r["env_id"], r["algo"], first) for r in runs if r["seed"] == first}  # Figure 6's runs
+        folders = {pair: f for pair, f in folders.items() if os.path.isfile(os.path.join(f, "checkpoint.pt"))}
+        if folders:
+            plot_figure6({pair: trajectories(f) for pair, f in folders.items()}, args.env_ids, args.algos, first,
+                         figure_path(args))
+        report = runner.finish(locomotion, jobs, runs, wall_seconds=time.time() - start, failed=failed)
     table, versions = report["summary"], report["rest_py_versions"]
     print(f"\n{'robot':<16}{'algorithm':<10}{'x coverage (cells)':>26}{'mean max |x| (m)':>26}  fwd/back/in place")
     for env_id, per_algo in table.items():
         for algo, cell in per_algo.items():
             cov, far = cell["x_coverage"], cell["mean_max_abs_x"]
-            print(f"{env_id:<16}{rest_label(algo):<10}{cov['mean']:>8.1f} "
+            print(f"{env_id:<16}{rest.ALGORITHMS[algo].label:<10}{cov['mean']:>8.1f} "
                   f"[{cov['ci95'][0]:5.1f}, {cov['ci95'][1]:5.1f}]{far['mean']:>14.2f} "
                   f"[{far['ci95'][0]:5.2f}, {far['ci95'][1]:5.2f}]"
                   f"  {cell['forward']}/{cell['backward']}/{cell['in_place']}")
     if len(versions) > 1:
         print(f"warning: the runs were trained by {len(versions)} versions of rest.py: {versions}", file=sys.stderr)
     print(f"{len(runs)} runs ({sum(r['reused'] for r in runs)} reused) in {report['wall_seconds'] / 60:.1f} min, "
-          f"{where}; wrote results/locomotion.json, {figure_path(args)}"
+          f"{runner.where(args)}; wrote results/locomotion.json, {figure_path(args)}"
           + (", results/checkpoints/" if ships(args) else ""))
-    if failed:
-        print(f"{len(failed)} runs failed: {failed}", file=sys.stderr)
-        sys.exit(1)
+    runner.exit_if_failed(failed)
 
 
 if __name__ == "__main__":

@@ -25,11 +25,11 @@ Like rest.py it works in the current directory (run it from the repository root)
 import json
 import os
 import sys
-import threading
 import time
 from dataclasses import dataclass
+from functools import partial
 from pathlib import Path
-from typing import Literal, Optional
+from typing import Literal
 
 import matplotlib
 
@@ -43,62 +43,36 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 import mazes  # noqa: E402
 import rest  # noqa: E402
-from runs import write_atomically  # noqa: E402
-from studies import cluster  # noqa: E402
-from studies.runner import (STARTED, finished_and_failed, print_failure, reporting,  # noqa: E402
-                            run_jobs, start_or_resume, train)
-from studies.stats import interval, probability_of_improvement  # noqa: E402
+import runs  # noqa: E402
+from studies.plumbing import runner  # noqa: E402
+from studies.plumbing.stats import interval, probability_of_improvement  # noqa: E402
 
-# The compared algorithms, as rest.py flags (--skill-nets spelled out, whatever rest.py's default).
-ALGOS = {
-    "rest": ["--algo", "rest"],
-    "diayn": ["--algo", "diayn", "--skill-nets", "shared"],
-    "diayn-i": ["--algo", "diayn", "--skill-nets", "independent"],
-    "dads": ["--algo", "dads", "--skill-nets", "shared"],
-    "dads-i": ["--algo", "dads", "--skill-nets", "independent"],
-    "rest-parallel": ["--algo", "rest", "--schedule", "parallel"],
-}
-LABELS = {"rest": "ReST", "diayn": "DIAYN", "diayn-i": "DIAYN-i", "dads": "DADS", "dads-i": "DADS-i",
-          "rest-parallel": "ReST, parallel"}
+# The compared algorithms: rest.py's skill-discovery rows, the ablation no paper has last
+ALGOS = tuple(sorted((name for name in rest.ALGORITHMS if name != "ppo"), key=lambda name: name == "rest-parallel"))
+LABELS = {name: rest.ALGORITHMS[name].label for name in ALGOS}
 MazeName = Literal["DoorMaze", "CenterMaze", "4RoomMaze", "9RoomMaze"]
-AlgoName = Literal["rest", "diayn", "diayn-i", "dads", "dads-i", "rest-parallel"]
-BATCH = rest.PRESETS["maze"]["num_envs"] * rest.PRESETS["maze"]["num_steps"]  # env steps of one PPO iteration
+AlgoName = Literal[ALGOS]
 
 
 @dataclass
-class Args:
+class Args(runner.Options):
     mazes: tuple[MazeName, ...] = tuple(mazes.MAZES)
     """mazes to run"""
-    algos: tuple[AlgoName, ...] = tuple(ALGOS)
+    algos: tuple[AlgoName, ...] = ALGOS
     """algorithms to run: rest (ReST), diayn / dads (one skill-conditioned network), diayn-i / dads-i
     (one network per skill), rest-parallel (Eq. 7 reward, parallel schedule)"""
     seeds: tuple[int, ...] = (1, 2, 3, 4, 5)
     """seeds of every maze x algorithm (the paper: 3)"""
     total_timesteps: int = rest.PRESETS["maze"]["total_timesteps"]
     """environment steps of every run, every algorithm alike (rest.py's maze default)"""
-    workers: int = 2
-    """runs at once, one process per core"""
     maze_files: tuple[str, ...] = ()
     """your own mazes, JSON files (mazes.load_maze), run beside --mazes under their own names"""
-    skip_existing: bool = False
-    """reuse the runs of this budget in the results file (each is written there as soon as it finished, so an
-    interrupted study resumes, also from a fresh clone), or a run folder whose eval.json is of the full budget;
-    other runs start afresh. The figures of converged skills are drawn from the first seed's run folders that are
-    there (a figure whose folders are all gone is left as it is). A run a stopped study left unfinished goes on from
-    its last checkpoint. The results file names the rest.py each run was started with"""
     name: str = "navigation"
     """the results file, results/<name>.json, and the prefix of the figures of another name (e.g.
     --name navigation_10M --total-timesteps 10000000 keeps the default study's files)"""
-    ray_address: Optional[str] = None
-    """run every run as a task on this Ray cluster (its head's host:port, or auto) instead of --workers
-    local processes; the run folders, results and figures are those of a local study (docs/cluster.md)"""
-    ray_node_ip: Optional[str] = None
-    """this machine's address in the Ray cluster, where Ray cannot tell it (several interfaces, loopback)"""
-    ray_cpus_per_run: int = 1
-    """CPUs each run's Ray task asks for (and its torch threads)"""
 
 
-# ----------------------------------------------------------------------------- running rest.py
+# ----------------------------------------------------------------------------- the study's runs
 def run_dir(maze, algo, seed, name="navigation"):
     """A run's folder: runs/<the study's --name>/<maze>/<algo>/<seed>."""
     return os.path.join("runs", name, maze, algo, str(seed))
@@ -109,189 +83,62 @@ def file_mazes(files):
     return {maze.name: (path, maze) for path, maze in ((path, mazes.load_maze(path)) for path in files)}
 
 
-def final_steps(total_timesteps):
-    """The env_steps a finished run reports: rest.py stops before an iteration would pass the budget."""
-    return total_timesteps // BATCH * BATCH
+def maze_command(env_id, algo, seed, total_timesteps, directory, *flags):
+    """The rest.py command that trains and evaluates a maze run in directory (its folder under ./runs), evaluating
+    after every second round; flags: further rest.py flags (another study's settings)."""
+    return [str(ROOT / "rest.py"), "--env-id", env_id, "--algo", algo, "--seed", str(seed),
+            "--run-name", os.path.relpath(directory, "runs"), "--total-timesteps", str(total_timesteps),
+            "--eval-every-rounds", "2", *flags]
 
 
-def read_version(directory):
-    """The blob id of the rest.py the run in directory was started with (its study_command.json), or None."""
-    path = Path(directory, STARTED)
-    return json.loads(path.read_text())["rest_py"] if path.is_file() else None
+def job(maze, algo, seed, args, env_id=None):
+    directory = run_dir(maze, algo, seed, args.name)
+    return runner.Job(f"{maze} {algo} seed {seed}", dict(maze=maze, algo=algo, seed=seed),
+                      dict(maze=maze, algo=algo, seed=seed, total_timesteps=args.total_timesteps), directory,
+                      maze_command(env_id or f"{maze}-v0", algo, seed, args.total_timesteps, directory))
 
 
 def read_eval(directory):
-    path = os.path.join(directory, "eval.json")
-    if not os.path.isfile(path):
-        return None
-    with open(path) as f:
+    with open(os.path.join(directory, "eval.json")) as f:
         return json.load(f)
 
 
-def finished_run(maze, algo, seed, args, directory=None):
-    """With --skip-existing, the eval.json of a run that finished the full budget; otherwise None. directory:
-    the run's folder, if not run_dir's (another study's)."""
-    directory = directory or run_dir(maze, algo, seed, args.name)
-    result = read_eval(directory) if args.skip_existing else None
-    history = os.path.join(directory, "eval_history.jsonl")  # every evaluation, for the curves
-    if result is not None and result["env_steps"] == final_steps(args.total_timesteps) and os.path.isfile(history):
-        return result
-    return None
-
-
-def start_afresh(maze, algo, seed, args, directory=None, flags=()):
-    """Empty the run's folder (runner.start_or_resume, never resuming) and return the rest.py command that trains
-    and evaluates the run (a Ray task's)."""
-    directory = directory or run_dir(maze, algo, seed, args.name)
-    return start_or_resume(command_of(maze, algo, seed, args, directory, flags), directory, False)
-
-
-def command_of(maze, algo, seed, args, directory, flags=()):
-    """The rest.py command that trains and evaluates the run in directory (its folder under ./runs); flags: further
-    rest.py flags (another study's settings)."""
-    env_id = file_mazes(args.maze_files)[maze][0] if maze not in mazes.MAZES else f"{maze}-v0"
-    return [sys.executable, str(ROOT / "rest.py"), "--env-id", env_id, *ALGOS[algo], "--seed", str(seed),
-            "--run-name", os.path.relpath(directory, "runs"),
-            "--total-timesteps", str(args.total_timesteps), "--eval-every-rounds", "2", *flags]
-
-
-def ended(maze, algo, seed, code, directory):
-    """A run's eval.json, or None (and its log's end printed) if it failed with this exit status."""
-    if code != 0:
-        return print_failure(f"{maze} {algo} seed {seed}", code, directory)
-    return read_eval(directory)
-
-
-def run_one(maze, algo, seed, args, directory=None, flags=()):
-    """Train and evaluate one run in a child process, or (--skip-existing) go on with it where a stopped study left
-    it (runner.start_or_resume). Returns (its eval.json or None if it failed, whether a finished run was reused).
-    directory: the run's folder under ./runs, if not run_dir's; flags: as command_of takes them."""
-    directory = directory or run_dir(maze, algo, seed, args.name)
-    result = finished_run(maze, algo, seed, args, directory)
-    if result is not None:
-        return result, True
-    command = start_or_resume(command_of(maze, algo, seed, args, directory, flags), directory, args.skip_existing)
-    return ended(maze, algo, seed, train(command, directory), directory), False
-
-
-def run_on_ray(jobs, args):
-    """--ray-address: every run not reused is a Ray task (studies/cluster.py), its files written back into
-    its run folder. Returns (entry or None, reused) per job, as main's job does; a run Ray lost is None."""
-    results = []
-    for spec in jobs:
-        entry, result = recorded_run(spec, args), finished_run(*spec, args)
-        if entry is None and result is not None:  # a finished run folder not yet in the results file
-            entry = entry_of(spec, result, args)
-            record(entry, args)
-        results.append((entry, True))
-    fresh = [k for k, (result, _) in enumerate(results) if result is None]
-    runs = [(run_dir(*jobs[k], args.name), start_afresh(*jobs[k], args) + ["--threads", str(args.ray_cpus_per_run)])
-            for k in fresh]
-    for index, code, node, seconds in cluster.run_on_ray(runs, args.ray_address, args.ray_node_ip,
-                                                         args.ray_cpus_per_run):
-        maze, algo, seed = spec = jobs[fresh[index]]
-        entry = None
-        if code is None:
-            print(f"LOST {maze} {algo} seed {seed} on the Ray cluster: {node}", flush=True)
-        else:
-            result = ended(maze, algo, seed, code, run_dir(*spec, args.name))
-            if result is not None:
-                entry = entry_of(spec, result, args)
-                record(entry, args)
-        results[fresh[index]] = (entry, False)
-        took = f"{seconds:.0f}s" if code is None else f"{seconds:.0f}s on {node}"
-        print(status_line(spec, entry, took), end="", flush=True)
-    for spec, (result, reused) in zip(jobs, results):
-        if reused:
-            print(status_line(spec, result, "reused"), end="", flush=True)
-    return results
-
-
-results_lock = threading.Lock()  # runs finishing in parallel threads each add their entry to the results file
-
-
-def results_path(args):
-    return os.path.join("results", f"{args.name}.json")
-
-
-def saved_entries(args):
-    """The runs in the results file so far (each written as soon as it finished); a file of an older
-    navigation.py, whose runs have no evaluation history, holds none."""
-    if not os.path.isfile(results_path(args)):
-        return []
-    with open(results_path(args)) as f:
-        return [run for run in json.load(f)["runs"] if "history" in run and "total_timesteps" in run]
-
-
-def entry_of(spec, result, args):
+def entry_of(job, finished):
     """A finished run's line in the results file: what ran, its evaluation, and every evaluation of its training."""
-    directory = run_dir(*spec, args.name)
-    return dict(maze=spec[0], algo=spec[1], seed=spec[2], total_timesteps=args.total_timesteps,
-                run_dir=directory, rest_py=read_version(directory), env_steps=result["env_steps"],
-                train_seconds=train_seconds(directory),
+    result = read_eval(job.run_dir)
+    return dict(job.key, run_dir=job.run_dir, rest_py=finished["rest_py"], env_steps=result["env_steps"],
+                train_seconds=runs.training_seconds(job.run_dir),
                 **{key: result[key] for key in ("state_coverage", "mutual_information", "state_coverage_repeats",
                                                 "mutual_information_repeats")},
-                history=read_history(directory))
+                history=read_history(job.run_dir))
 
 
-def recorded_run(spec, args):
-    """With --skip-existing, the run's entry in the results file for this budget; else None."""
-    if not args.skip_existing:
-        return None
-    return next((e for e in saved_entries(args) if (e["maze"], e["algo"], e["seed"]) == spec
-                 and e["total_timesteps"] == args.total_timesteps), None)
+def study(args):
+    """The navigation study's results file and entries (runner.Study)."""
+    return runner.Study("navigation", os.path.join("results", f"{args.name}.json"), entry_of,
+                        partial(report_of, args=args),
+                        lambda e: f"SC {e['state_coverage']:.2f} MI {e['mutual_information']:.2f}",
+                        recorded=lambda e: "history" in e and "total_timesteps" in e)
 
 
-def record(entry, args):
-    """Add a finished run to the results file at once (a killed study keeps it), the aggregates recomputed."""
-    with results_lock:
-        key = (entry["maze"], entry["algo"], entry["seed"], entry["total_timesteps"])
-        runs = [e for e in saved_entries(args) if (e["maze"], e["algo"], e["seed"], e["total_timesteps"]) != key]
-        write_report(runs + [entry], args)
-
-
-def recorded_report(args):
-    """The results file as it stands, where it is of this budget; else {}."""
-    if not os.path.isfile(results_path(args)):
-        return {}
-    with open(results_path(args)) as f:
-        report = json.load(f)
-    return report if report.get("total_timesteps") == args.total_timesteps else {}
-
-
-def write_report(runs, args, **extra):
+def report_of(runs, previous, args, **extra):
     """results/<name>.json: the runs of this budget aggregated, every recorded run listed. What only a study's end
     writes (Figure 1's shares, the workers, the wall time) is kept from the file it replaces, of the same budget,
     until a study's end writes it anew: a run recorded on its own, or a study's end without the run folders of
     Figure 1, does not drop it."""
     here = [r for r in runs if r["total_timesteps"] == args.total_timesteps]
     report = dict(total_timesteps=args.total_timesteps, seeds=sorted({r["seed"] for r in here}),
-                  rest_py_versions=sorted({r["rest_py"] for r in here}, key=str),
-                  command=" ".join(["python", "studies/navigation.py", *sys.argv[1:]]),
                   metrics="SC: 1 rollout per skill, MI: 20, each 3 times per model, 10 x 10 cells; a seed's "
                           "value: the mean of its 3; over seeds: mean and 95% percentile-bootstrap interval; "
                           "rest_improvement_probability: share of seed pairs in which ReST's value is higher; "
                           "curves: the same at every evaluation of training",
                   train_seconds_total=sum(r["train_seconds"] for r in here),
                   aggregates=aggregate(here), curves=curves(here), **extra)
-    report.update({key: value for key, value in recorded_report(args).items() if key not in report and key != "runs"})
-    report["runs"] = sorted(runs, key=lambda r: (r["total_timesteps"], r["seed"], r["maze"], list(ALGOS).index(
-        r["algo"]) if r["algo"] in ALGOS else 0))
-    os.makedirs("results", exist_ok=True)
-    text = json.dumps(report, indent=1).encode()
-    write_atomically(results_path(args), lambda f: f.write(text))
+    kept = previous if previous.get("total_timesteps") == args.total_timesteps else {}
+    report.update({key: value for key, value in kept.items() if key not in report and key != "runs"})
+    report["runs"] = sorted(runs, key=lambda r: (r["total_timesteps"], r["seed"], r["maze"], ALGOS.index(r["algo"])
+                                                 if r["algo"] in ALGOS else 0))
     return report
-
-
-def status_line(spec, result, took):
-    status = "failed" if result is None else f"SC {result['state_coverage']:.2f} MI {result['mutual_information']:.2f}"
-    return f"{spec[0]} {spec[1]} seed {spec[2]}: {status} ({took})\n"  # one write per line
-
-
-def train_seconds(directory):
-    """Training time as rest.py counted it (kept in the checkpoint; resumes included)."""
-    payload = torch.load(os.path.join(directory, "checkpoint.pt"), map_location="cpu", weights_only=False)
-    return payload["progress"]["elapsed"]
 
 
 # ----------------------------------------------------------------------------- aggregation
@@ -416,7 +263,7 @@ def right_room_share(counts):
 
 def position_counts(trajectories, bins):
     positions = np.concatenate([path for skill in trajectories for path in skill])
-    cells = np.minimum((positions * bins).astype(np.int64), bins - 1)
+    cells = mazes.cells_of(positions, bins)
     counts = np.zeros((bins, bins), np.int64)
     np.add.at(counts, (cells[:, 0], cells[:, 1]), 1)
     return counts
@@ -483,62 +330,47 @@ def exploration_degradation(seeds, path, name="navigation", kept=None):
 def main(args):
     start = time.time()
     try:
-        layouts = {**{name: mazes.MAZES[name] for name in args.mazes},
-                   **{name: maze for name, (_, maze) in file_mazes(args.maze_files).items()}}
+        files = file_mazes(args.maze_files)
     except ValueError as error:
         print(f"navigation.py: error: --maze-files {error}", file=sys.stderr)
         sys.exit(2)
+    layouts = {**{name: mazes.MAZES[name] for name in args.mazes}, **{name: maze for name, (_, maze) in files.items()}}
     # seed after seed: a study stopped early has every maze and algorithm at its first seeds
-    jobs = [(maze, algo, seed) for seed in args.seeds for maze in layouts for algo in args.algos]
-    where = f"on the Ray cluster at {args.ray_address}" if args.ray_address else f"{args.workers} at a time"
-    print(f"{len(jobs)} runs of {args.total_timesteps:,} env steps, {where}", flush=True)
-
-    def run(spec):
-        entry = recorded_run(spec, args)
-        if entry is not None:
-            return entry, True
-        result, reused = run_one(*spec, args)
-        if result is not None:
-            entry = entry_of(spec, result, args)
-            record(entry, args)
-        return entry, reused
-
-    if args.ray_address is None:
-        results = run_jobs(jobs, reporting(run, status_line), args.workers)
-    else:
-        results = run_on_ray(jobs, args)
-    runs, failed = finished_and_failed(jobs, results, ("maze", "algo", "seed"))
-    this = {(*spec, args.total_timesteps) for spec in jobs}  # a failed job's older entry is not kept either
-    others = [e for e in saved_entries(args) if (e["maze"], e["algo"], e["seed"], e["total_timesteps"]) not in this]
-    report = dict(workers=args.workers, failed=failed,
-                  reused=[dict(maze=r["maze"], algo=r["algo"], seed=r["seed"]) for r in runs if r["reused"]])
-    table = aggregate(runs)
-    versions = sorted({run["rest_py"] for run in runs}, key=str)
-    if len(versions) > 1:
-        print(f"warning: the runs were started with {len(versions)} versions of rest.py (git blob ids, "
-              f"None: not recorded): {versions}", file=sys.stderr)
-    prefix = "" if args.name == "navigation" else f"{args.name}_"
-    if table:
-        plot_metrics(table, args.algos, f"results/{args.name}.png")
-        plot_curves(curves(runs), args.algos, f"results/{args.name}_curves.png")
-    first_seed = args.seeds[0]
-    for maze in table:
-        finished = {r["algo"]: r for r in runs if r["maze"] == maze and r["seed"] == first_seed
-                    and os.path.isfile(os.path.join(r["run_dir"], "checkpoint.pt"))}  # a fresh clone has none
-        algos = [a for a in args.algos if a in finished]
-        if algos:
-            plot_maze_skills(layouts[maze], algos, first_seed, finished, f"results/{prefix}{maze}.png")
-    done = {(r["maze"], r["algo"], r["seed"]) for r in runs}
-    seeds = [s for s in args.seeds if all(("DoorMaze", algo, s) in done and os.path.isfile(os.path.join(
-        run_dir("DoorMaze", algo, s, args.name), "training_visitation.npy")) for algo in ("diayn", "rest"))]
-    if seeds:
-        report["exploration_degradation"] = exploration_degradation(
-            seeds, f"results/{prefix}exploration_degradation.png", args.name,
-            kept=recorded_report(args).get("exploration_degradation"))
-    report["wall_seconds"] = time.time() - start
-    with results_lock:
-        report = write_report(others + [{k: v for k, v in r.items() if k != "reused"} for r in runs], args,
-                              **report)
+    jobs = [job(maze, algo, seed, args, files[maze][0] if maze in files else None)
+            for seed in args.seeds for maze in layouts for algo in args.algos]
+    print(f"{len(jobs)} runs of {args.total_timesteps:,} env steps, {runner.where(args)}", flush=True)
+    navigation = study(args)
+    with runner.holding(navigation.results):
+        runs, failed = runner.run(navigation, jobs, args)
+        report = dict(workers=args.workers, failed=failed,
+                      reused=[dict(maze=r["maze"], algo=r["algo"], seed=r["seed"]) for r in runs if r["reused"]])
+        table = aggregate(runs)
+        versions = sorted({run["rest_py"] for run in runs}, key=str)
+        if len(versions) > 1:
+            print(f"warning: the runs were started with {len(versions)} versions of rest.py (git blob ids, "
+                  f"None: not recorded): {versions}", file=sys.stderr)
+        prefix = "" if args.name == "navigation" else f"{args.name}_"
+        if table:
+            plot_metrics(table, args.algos, f"results/{args.name}.png")
+            plot_curves(curves(runs), args.algos, f"results/{args.name}_curves.png")
+        first_seed = args.seeds[0]
+        for maze in table:
+            finished = {r["algo"]: r for r in runs if r["maze"] == maze and r["seed"] == first_seed
+                        and os.path.isfile(os.path.join(r["run_dir"], "checkpoint.pt"))}  # a fresh clone has none
+            algos = [a for a in args.algos if a in finished]
+            if algos:
+                plot_maze_skills(layouts[maze], algos, first_seed, finished, f"results/{prefix}{maze}.png")
+        done = {(r["maze"], r["algo"], r["seed"]) for r in runs}
+        seeds = [s for s in args.seeds if all(("DoorMaze", algo, s) in done and os.path.isfile(os.path.join(
+            run_dir("DoorMaze", algo, s, args.name), "training_visitation.npy")) for algo in ("diayn", "rest"))]
+        if seeds:
+            previous = runner.read_results(navigation.results)
+            kept = previous.get("exploration_degradation") if previous.get("total_timesteps") == \
+                args.total_timesteps else None
+            report["exploration_degradation"] = exploration_degradation(
+                seeds, f"results/{prefix}exploration_degradation.png", args.name, kept=kept)
+        report["wall_seconds"] = time.time() - start
+        report = runner.finish(navigation, jobs, runs, **report)
 
     print(f"\n{'maze':<12}{'algorithm':<16}{'SC [95% interval]':>24}{'MI (nats) [95% interval]':>28}"
           f"{'seeds':>6}{'P(ReST > it), SC':>18}")
@@ -558,13 +390,11 @@ def main(args):
                   f"{key.replace('_', ' ')} {shares[key]['mean_cells_50']:.2f} / {shares[key]['mean_cells_10']:.2f}"
                   for key in shares))
     reused = sum(run["reused"] for run in runs)
-    print(f"\nwall time {report['wall_seconds']:.0f}s for {len(jobs)} runs ({reused} reused, {where}); "
+    print(f"\nwall time {report['wall_seconds']:.0f}s for {len(jobs)} runs ({reused} reused, {runner.where(args)}); "
           f"the runs' training times sum to {report['train_seconds_total']:.0f}s")
-    print(f"wrote {results_path(args)}, results/{args.name}.png, results/{args.name}_curves.png and the skill "
+    print(f"wrote {navigation.results}, results/{args.name}.png, results/{args.name}_curves.png and the skill "
           "figures")
-    if failed:
-        print(f"{len(failed)} runs failed: {failed}", file=sys.stderr)
-        sys.exit(1)
+    runner.exit_if_failed(failed)
 
 
 if __name__ == "__main__":

@@ -16,9 +16,8 @@ return against env steps, per robot, with CleanRL's mean +- std at 1M steps).
 import json
 import os
 import sys
-import threading
-import time
 from dataclasses import dataclass
+from functools import partial
 from pathlib import Path
 
 import matplotlib
@@ -31,9 +30,8 @@ from tensorboard.backend.event_processing.event_accumulator import EventAccumula
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
-from runs import write_atomically  # noqa: E402
-from studies.runner import rest_version, run_in_folder, run_jobs  # noqa: E402
-from studies.stats import interval  # noqa: E402
+from studies.plumbing import runner  # noqa: E402
+from studies.plumbing.stats import interval  # noqa: E402
 
 CLEANRL_SETTINGS = ["--algo", "ppo", "--anneal-lr", "--num-envs", "1", "--num-steps", "2048",
                     "--num-minibatches", "32", "--update-epochs", "10"]
@@ -43,29 +41,11 @@ RESULTS = "results/ppo_check.json"
 
 
 @dataclass
-class Args:
+class Args(runner.Options):
     env_ids: tuple[str, ...] = ("Hopper-v4", "HalfCheetah-v4", "Walker2d-v4")
     seeds: tuple[int, ...] = (1, 2, 3)
     total_timesteps: int = 1_000_000
     """env steps of every run (CleanRL's budget)"""
-    workers: int = 2
-    """runs at once, one process per core"""
-    skip_existing: bool = False
-    """reuse the runs of these settings in the results file (a killed study goes on, also from a fresh clone)"""
-
-
-results_lock = threading.Lock()  # runs finishing in parallel threads each add their entry
-
-
-def saved_entries():
-    if not os.path.isfile(RESULTS):
-        return []
-    with open(RESULTS) as f:
-        return json.load(f)["runs"]
-
-
-def same(entry, env_id, seed, args):
-    return (entry["env_id"], entry["seed"], entry["total_timesteps"]) == (env_id, seed, args.total_timesteps)
 
 
 def training_returns(run_dir):
@@ -77,31 +57,25 @@ def training_returns(run_dir):
     return sorted(points), [points[step] for step in sorted(points)]
 
 
-def run_one(env_id, seed, args):
-    """(the run's entry, or None if it failed; whether it was reused)."""
-    if args.skip_existing:
-        entry = next((e for e in saved_entries() if same(e, env_id, seed, args)), None)
-        if entry is not None:
-            return entry, True
-    run_dir = os.path.join("runs", "ppo_check", f"{env_id}__{seed}")
-    command = [sys.executable, str(ROOT / "rest.py"), "--env-id", env_id, *CLEANRL_SETTINGS, "--seed", str(seed),
-               "--total-timesteps", str(args.total_timesteps), "--runs-dir", os.path.dirname(run_dir),
-               "--run-name", os.path.basename(run_dir)]
-    version, started = rest_version(), time.time()
-    resumed = run_in_folder(command, run_dir, f"{env_id} seed {seed}", args.skip_existing)
-    if resumed is None:
-        return None, False
-    with open(os.path.join(run_dir, "eval.json")) as f:
+def job(env_id, seed, args):
+    directory, spec = os.path.join("runs", "ppo_check", f"{env_id}__{seed}"), dict(env_id=env_id, seed=seed)
+    return runner.Job(f"{env_id} seed {seed}", spec, dict(spec, total_timesteps=args.total_timesteps), directory,
+                      [str(ROOT / "rest.py"), "--env-id", env_id, *CLEANRL_SETTINGS, "--seed", str(seed),
+                       "--total-timesteps", str(args.total_timesteps), "--runs-dir", os.path.dirname(directory),
+                       "--run-name", os.path.basename(directory)])
+
+
+def entry_of(job, finished):
+    """A run's line in RESULTS: what ran, its training return (the last 10 iterations') and evaluation return."""
+    with open(os.path.join(job.run_dir, "eval.json")) as f:
         result = json.load(f)
-    steps, returns = training_returns(run_dir)
+    steps, returns = training_returns(job.run_dir)
     finite = [r for r in returns if np.isfinite(r)]  # an iteration in which no episode ended has none
-    entry = dict(env_id=env_id, seed=seed, total_timesteps=args.total_timesteps, rest_py=version,
-                 command=" ".join(["python", "rest.py", *command[2:-4]]), seconds=time.time() - started,
-                 training_return=float(np.mean(finite[-10:])), eval_return=float(result["episodic_return"][0]),
-                 curve=dict(env_steps=steps, returns=[r if np.isfinite(r) else None for r in returns]), **resumed)
-    with results_lock:
-        write_report([e for e in saved_entries() if not same(e, env_id, seed, args)] + [entry], args)
-    return entry, False
+    return dict(job.key, rest_py=finished["rest_py"], command=" ".join(["python", "rest.py", *job.command[1:-4]]),
+                seconds=finished["seconds"], training_return=float(np.mean(finite[-10:])),
+                eval_return=float(result["episodic_return"][0]),
+                curve=dict(env_steps=steps, returns=[r if np.isfinite(r) else None for r in returns]),
+                **({"resumed": True} if finished.get("resumed") else {}))
 
 
 def summarise(runs, args):
@@ -118,17 +92,12 @@ def summarise(runs, args):
     return table
 
 
-def write_report(runs, args):
-    report = dict(command=" ".join(["python", "studies/ppo_check.py", *sys.argv[1:]]),
-                  rest_py_versions=sorted({r["rest_py"] for r in runs}),
-                  metrics="training_return: mean episodic return of a run's last 10 PPO iterations; eval_return: "
-                          "rest.py's final evaluation, 3 rollouts; intervals: 95% percentile bootstrap over seeds; "
-                          "cleanrl: CleanRL's ppo_continuous_action at 1M steps, mean and std over 3 seeds",
-                  summary=summarise(runs, args), runs=sorted(runs, key=lambda r: (r["env_id"], r["seed"])))
-    os.makedirs("results", exist_ok=True)
-    text = json.dumps(report, indent=1).encode()
-    write_atomically(RESULTS, lambda f: f.write(text))
-    return report
+def report_of(runs, previous, args, **extra):
+    runs = sorted(runs, key=lambda r: (r["env_id"], r["seed"]))
+    return dict(metrics="training_return: mean episodic return of a run's last 10 PPO iterations; eval_return: "
+                        "rest.py's final evaluation, 3 rollouts; intervals: 95% percentile bootstrap over seeds; "
+                        "cleanrl: CleanRL's ppo_continuous_action at 1M steps, mean and std over 3 seeds",
+                summary=summarise(runs, args), **extra, runs=runs)
 
 
 def plot(runs, table, path):
@@ -148,18 +117,13 @@ def plot(runs, table, path):
 
 
 def main(args):
-    jobs = [(env_id, seed) for seed in args.seeds for env_id in args.env_ids]
-
-    def job(spec):
-        entry, reused = run_one(*spec, args)
-        status = "failed" if entry is None else (f"training return {entry['training_return']:.0f}, "
-                                                 f"evaluation {entry['eval_return']:.0f}")
-        print(f"{spec[0]} seed {spec[1]}: {status}{' (reused)' if reused else ''}", flush=True)
-        return entry
-
-    entries = run_jobs(jobs, job, args.workers)
-    with results_lock:
-        report = write_report(saved_entries(), args)
+    jobs = [job(env_id, seed, args) for seed in args.seeds for env_id in args.env_ids]
+    check = runner.Study("ppo_check", RESULTS, entry_of, partial(report_of, args=args),
+                         lambda entry: f"training return {entry['training_return']:.0f}, "
+                                       f"evaluation {entry['eval_return']:.0f}")
+    with runner.holding(RESULTS):
+        runs, failed = runner.run(check, jobs, args)
+        report = runner.finish(check, jobs, runs, failed=failed)
     plot(report["runs"], report["summary"], RESULTS[:-len(".json")] + ".png")
     for env_id, cell in report["summary"].items():
         train, evaluation = cell["training_return"], cell["eval_return"]
@@ -167,8 +131,7 @@ def main(args):
         print(f"{env_id}: training return {train['mean']:.0f} [{train['ci95'][0]:.0f}, {train['ci95'][1]:.0f}], "
               f"evaluation {evaluation['mean']:.0f} [{evaluation['ci95'][0]:.0f}, {evaluation['ci95'][1]:.0f}] "
               f"over seeds {cell['seeds']}{reference}")
-    if any(entry is None for entry in entries):
-        sys.exit(1)
+    runner.exit_if_failed(failed)
 
 
 if __name__ == "__main__":

@@ -11,21 +11,20 @@ The claim it tests: ReST's state coverage is above DIAYN's best setting across m
 defaults. It prints, per maze, the share of ReST's cells whose mean SC is above the mean SC of DIAYN's best cell,
 and the share above the upper end of that cell's 95% interval.
 
-Each run is `rest.py` in its own process, started by studies/navigation.py's machinery (the same budget, evaluation
-and metrics as the navigation study; DIAYN with one shared network), in runs/sensitivity/<maze>/<algo>/<cell>/<seed>
-with its log in stdout.log there. In ./results:
+Each run is `rest.py` in its own process, the navigation study's command with the cell's two flags (the same
+budget, evaluation and metrics as the navigation study; DIAYN with one shared network), in
+runs/sensitivity/<maze>/<algo>/<cell>/<seed> with its log in stdout.log there. In ./results:
     sensitivity.json  every run, written as it finishes (maze, algorithm, its two values, seed, SC and MI of its 3
                       evaluations, env steps, rest.py's blob id); per cell of this study the per-seed values (each
                       the mean of the 3), their mean and 95% bootstrap interval over seeds; per maze the claim's shares
     sensitivity.png   heat maps of every cell's mean: rows mazes, columns ReST SC, ReST MI, DIAYN SC, DIAYN MI
 """
 
-import json
 import os
 import sys
-import threading
 import time
 from dataclasses import dataclass
+from functools import partial
 from pathlib import Path
 from typing import Literal
 
@@ -39,20 +38,19 @@ import tyro
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 import rest  # noqa: E402
-from runs import write_atomically  # noqa: E402
+import runs  # noqa: E402
 from studies import navigation  # noqa: E402
-from studies.runner import reporting, run_jobs  # noqa: E402
-from studies.stats import interval  # noqa: E402
+from studies.plumbing import runner  # noqa: E402
+from studies.plumbing.stats import interval  # noqa: E402
 
 # Each grid's two settings, rows then columns, by rest.py's names; the grid runs the algorithm of that name.
 GRIDS = {"rest": ("alpha", "rnd_frequency"), "diayn": ("model_learning_rate", "model_steps")}
 METRICS = {"state_coverage": "SC", "mutual_information": "MI (nats)"}
 RESULTS = os.path.join("results", "sensitivity.json")
-results_lock = threading.Lock()  # the runs finishing in parallel threads each add their entry to RESULTS
 
 
 @dataclass
-class Args:
+class Args(runner.Options):
     mazes: tuple[navigation.MazeName, ...] = ("DoorMaze", "9RoomMaze")
     """mazes to run"""
     grids: tuple[Literal["rest", "diayn"], ...] = ("rest", "diayn")
@@ -69,15 +67,9 @@ class Args:
     """seeds of every cell"""
     total_timesteps: int = rest.PRESETS["maze"]["total_timesteps"]
     """environment steps of every run, both algorithms alike (rest.py's maze default)"""
-    workers: int = 2
-    """runs at once, one process per core"""
-    skip_existing: bool = False
-    """reuse the runs of this budget that results/sensitivity.json holds, or whose run folder's eval.json is of the
-    full budget (an interrupted study resumes, also in a fresh clone with only the results file); others start
-    afresh"""
 
 
-# ----------------------------------------------------------------------------- running rest.py
+# ----------------------------------------------------------------------------- the study's runs
 def cells(grid, args):
     """The grid's (row value, column value) pairs, row after row."""
     rows, columns = (getattr(args, name) for name in GRIDS[grid])
@@ -90,55 +82,30 @@ def spec_of(entry):
     return entry["maze"], entry["algo"], entry[row], entry[column], entry["seed"]
 
 
-def run_dir(maze, grid, row_value, column_value, seed):
+def job(maze, grid, row_value, column_value, seed, args):
     row, column = GRIDS[grid]
     cell = f"{row}_{row_value}__{column}_{column_value}"  # the values exactly: a reused folder is of this cell
-    return os.path.join("runs", "sensitivity", maze, grid, cell, str(seed))
+    directory = os.path.join("runs", "sensitivity", maze, grid, cell, str(seed))
+    spec = dict(maze=maze, algo=grid, **{row: row_value, column: column_value}, seed=seed)
+    flags = [flag for name, value in zip(GRIDS[grid], (row_value, column_value))
+             for flag in ("--" + name.replace("_", "-"), str(value))]
+    return runner.Job(f"{maze} {setting(grid, row_value, column_value)} seed {seed}", spec,
+                      dict(spec, total_timesteps=args.total_timesteps), directory,
+                      navigation.maze_command(f"{maze}-v0", grid, seed, args.total_timesteps, directory, *flags))
 
 
-def grid_flags(grid, row_value, column_value):
-    """The rest.py flags that set a cell's two values."""
-    return [flag for name, value in zip(GRIDS[grid], (row_value, column_value))
-            for flag in ("--" + name.replace("_", "-"), str(value))]
+def entry_of(job, finished):
+    """A finished run's line in RESULTS: the cell, its SC and MI repeats, rest.py's blob id, its training time."""
+    result = navigation.read_eval(job.run_dir)
+    return dict(job.key, env_steps=result["env_steps"], state_coverage_repeats=result["state_coverage_repeats"],
+                mutual_information_repeats=result["mutual_information_repeats"], rest_py=finished["rest_py"],
+                train_seconds=runs.training_seconds(job.run_dir), run_dir=job.run_dir)
 
 
-def saved_entries():
-    """The runs recorded in results/sensitivity.json so far (each written as soon as it finished)."""
-    if not os.path.isfile(RESULTS):
-        return []
-    with open(RESULTS) as f:
-        return json.load(f)["runs"]
-
-
-def run_one(spec, args):
-    """(the run's entry or None if it failed, whether a finished run was reused). With --skip-existing a run of this
-    budget in RESULTS is reused as it is; navigation.run_one reuses a finished run folder or trains afresh."""
-    if args.skip_existing:
-        for entry in saved_entries():
-            if spec_of(entry) == spec and entry["total_timesteps"] == args.total_timesteps:
-                return entry, True
-    maze, grid, row_value, column_value, seed = spec
-    directory = run_dir(*spec)
-    result, reused = navigation.run_one(maze, grid, seed, args, directory, grid_flags(grid, row_value, column_value))
-    if result is None:
-        return None, reused
-    row, column = GRIDS[grid]
-    entry = dict(maze=maze, algo=grid, **{row: row_value, column: column_value}, seed=seed,
-                 total_timesteps=args.total_timesteps, env_steps=result["env_steps"],
-                 state_coverage_repeats=result["state_coverage_repeats"],
-                 mutual_information_repeats=result["mutual_information_repeats"],
-                 rest_py=navigation.read_version(directory), train_seconds=navigation.train_seconds(directory),
-                 run_dir=directory)
-    with results_lock:  # at once: a killed study keeps it
-        write_report([e for e in saved_entries() if spec_of(e) != spec] + [entry], args)
-    return entry, reused
-
-
-def status_line(spec, entry, took):
-    maze, grid, row_value, column_value, seed = spec
-    status = "failed" if entry is None else (f"SC {np.mean(entry['state_coverage_repeats']):.2f} "
-                                             f"MI {np.mean(entry['mutual_information_repeats']):.2f}")
-    return f"{maze} {setting(grid, row_value, column_value)} seed {seed}: {status} ({took})\n"  # one write per line
+def study(args):
+    return runner.Study("sensitivity", RESULTS, entry_of, partial(report_of, args=args),
+                        lambda e: f"SC {np.mean(e['state_coverage_repeats']):.2f} "
+                                  f"MI {np.mean(e['mutual_information_repeats']):.2f}")
 
 
 def setting(grid, row_value, column_value, label=True):
@@ -179,27 +146,21 @@ def claim(per_grid):
                 share_above_upper=float(np.mean(ours > best["state_coverage"]["ci95"][1])))
 
 
-def write_report(runs, args, **extra):
-    """RESULTS, written atomically: every run, this study's cells and, where a maze has both grids, the claim."""
+def report_of(runs, previous, args, **extra):
+    """RESULTS: every run, this study's cells and, where a maze has both grids, the claim."""
     runs = sorted(runs, key=lambda e: (e["seed"], e["maze"], list(GRIDS).index(e["algo"]), spec_of(e)[2:4]))
     table = aggregate(runs, args)
-    report = dict(command=" ".join(["python", "studies/sensitivity.py", *sys.argv[1:]]),
-                  total_timesteps=args.total_timesteps, seeds=list(args.seeds),
-                  rest_py_versions=sorted({e["rest_py"] for e in runs}, key=str),
-                  grids={grid: dict(rows=GRIDS[grid][0], row_values=list(getattr(args, GRIDS[grid][0])),
-                                    columns=GRIDS[grid][1], column_values=list(getattr(args, GRIDS[grid][1])))
-                         for grid in args.grids},
-                  metrics="SC: 1 rollout per skill, MI: 20, each 3 times per model, 10 x 10 cells; a seed's value: "
-                          "the mean of its 3; per cell: mean and 95% percentile-bootstrap interval over seeds; "
-                          "claim: share of ReST's cells whose mean SC is above DIAYN's best cell's mean SC "
-                          "(share_above_mean) and above that cell's interval's upper end (share_above_upper)",
-                  cells=table, claim={maze: claim(per_grid) for maze, per_grid in table.items()
-                                      if {"rest", "diayn"} <= per_grid.keys()},
-                  **extra, runs=runs)
-    os.makedirs("results", exist_ok=True)
-    text = json.dumps(report, indent=1).encode()
-    write_atomically(RESULTS, lambda f: f.write(text))
-    return report
+    return dict(total_timesteps=args.total_timesteps, seeds=list(args.seeds),
+                grids={grid: dict(rows=GRIDS[grid][0], row_values=list(getattr(args, GRIDS[grid][0])),
+                                  columns=GRIDS[grid][1], column_values=list(getattr(args, GRIDS[grid][1])))
+                       for grid in args.grids},
+                metrics="SC: 1 rollout per skill, MI: 20, each 3 times per model, 10 x 10 cells; a seed's value: "
+                        "the mean of its 3; per cell: mean and 95% percentile-bootstrap interval over seeds; "
+                        "claim: share of ReST's cells whose mean SC is above DIAYN's best cell's mean SC "
+                        "(share_above_mean) and above that cell's interval's upper end (share_above_upper)",
+                cells=table, claim={maze: claim(per_grid) for maze, per_grid in table.items()
+                                    if {"rest", "diayn"} <= per_grid.keys()},
+                **extra, runs=runs)
 
 
 # ----------------------------------------------------------------------------- figure
@@ -244,15 +205,13 @@ def main(args):
                                             **dict(zip(GRIDS[grid], values))))
     start = time.time()
     # seed after seed: a study stopped early has every cell at its first seeds
-    jobs = [(maze, grid, *values, seed) for seed in args.seeds for maze in args.mazes for grid in args.grids
+    jobs = [job(maze, grid, *values, seed, args) for seed in args.seeds for maze in args.mazes for grid in args.grids
             for values in cells(grid, args)]
-    print(f"{len(jobs)} runs of {args.total_timesteps:,} env steps, {args.workers} at a time", flush=True)
-
-    results = run_jobs(jobs, reporting(lambda spec: run_one(spec, args), status_line), args.workers)
-    failed = [dict(zip(("maze", "algo", *GRIDS[spec[1]], "seed"), spec))
-              for spec, (entry, _) in zip(jobs, results) if entry is None]
-    with results_lock:
-        report = write_report(saved_entries(), args, wall_seconds=time.time() - start, failed=failed)
+    print(f"{len(jobs)} runs of {args.total_timesteps:,} env steps, {runner.where(args)}", flush=True)
+    sensitivity = study(args)
+    with runner.holding(RESULTS):
+        runs, failed = runner.run(sensitivity, jobs, args)
+        report = runner.finish(sensitivity, jobs, runs, wall_seconds=time.time() - start, failed=failed)
     table = report["cells"]
     if table:
         plot_heat_maps(table, args, "results/sensitivity.png")
@@ -281,12 +240,10 @@ def main(args):
     if len(versions) > 1:
         print(f"warning: the runs were started with {len(versions)} versions of rest.py (git blob ids, "
               f"None: not recorded): {versions}", file=sys.stderr)
-    reused = sum(was_reused for _, was_reused in results)
-    print(f"\nwall time {report['wall_seconds']:.0f}s for {len(jobs)} runs ({reused} reused, {args.workers} at a "
-          "time); wrote results/sensitivity.json" + (", results/sensitivity.png" if table else ""))
-    if failed:
-        print(f"{len(failed)} runs failed: {failed}", file=sys.stderr)
-        sys.exit(1)
+    reused = sum(run["reused"] for run in runs)
+    print(f"\nwall time {report['wall_seconds']:.0f}s for {len(jobs)} runs ({reused} reused, {runner.where(args)}); "
+          "wrote results/sensitivity.json" + (", results/sensitivity.png" if table else ""))
+    runner.exit_if_failed(failed)
 
 
 if __name__ == "__main__":

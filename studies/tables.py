@@ -11,7 +11,7 @@ a fresh clone prints is what the docs show.
     python studies/tables.py halfcheetah                      # the HalfCheetah tests: every arm beside its controls
     python studies/tables.py sensitivity                      # ReST's and DIAYN's 3 x 3 grids per maze, and the claim
 
-A cell is the mean over seeds with its 95% percentile-bootstrap interval (studies/stats.py); bold marks the
+A cell is the mean over seeds with its 95% percentile-bootstrap interval (studies/plumbing/stats.py); bold marks the
 highest mean of a column; a cell of fewer seeds than the most in its table says how many it has.
 """
 
@@ -28,7 +28,7 @@ sys.path.insert(0, str(ROOT))
 import rest  # noqa: E402
 from studies.halfcheetah import TESTS  # noqa: E402
 from studies.navigation import LABELS  # noqa: E402
-from studies.stats import interval  # noqa: E402
+from studies.plumbing.stats import interval  # noqa: E402
 
 MAZE_ORDER = ("DoorMaze", "CenterMaze", "4RoomMaze", "9RoomMaze")
 METRICS = {"state_coverage": ("SC", 2), "mutual_information": ("MI (nats)", 2)}

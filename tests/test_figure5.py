@@ -22,7 +22,7 @@ def test_chosen_skills_are_the_furthest_forward_the_furthest_backward_and_the_me
 
 @pytest.mark.skipif(not gl_backend_works(), reason="no headless GL backend (MUJOCO_GL=egl or osmesa)")
 def test_the_strip_s_episode_is_the_one_rest_py_records_as_its_video(tmp_path):
-    """Issue 14: the strips show the episodes of `rest.py --capture-video` (same seeds, same action noise): each
+    """The strips show the episodes of `rest.py --capture-video` (same seeds, same action noise): each
     skill's episode ends at the same step as its video, and its frames, rendered from the kept physics states with
     the video's camera, are the video's frames (up to the mp4's compression), the last closer to the video's last
     than to its first."""

@@ -1,4 +1,4 @@
-"""studies/finetune.py (issue 15): PPO on Hopper from a run's best skill against PPO from scratch."""
+"""studies/finetune.py: PPO on Hopper from a run's best skill against PPO from scratch."""
 
 import json
 import os

@@ -48,7 +48,7 @@ def test_policy_never_sees_the_position_while_the_rnd_does(tmp_path, env_id, pos
     unobserved = gym.make(env_id).observation_space.shape[0]  # gymnasium's default leaves the position out
     assert views.positions == positions and obs.shape[1] == unobserved + positions
     assert views.policy_dim == unobserved and views.model_dim == unobserved + positions
-    skill, rnd = training.skills[0], training.models[0]
+    skill, rnd = training.skills[0], training.reward_model.networks[0]
     for axis in range(positions):
         moved = obs.clone()
         moved[:, axis] += 3.0  # the robot 3 m further along this axis, all else equal
@@ -113,10 +113,8 @@ def test_capture_video_is_refused_where_nothing_is_rendered(tmp_path):
 
 @pytest.mark.parametrize("algo", ["rest", "diayn"])
 def test_shipped_hopper_checkpoints_evaluate_to_their_eval_json(tmp_path, algo):
-    """Issue 6: the evaluation-only runs in results/checkpoints (notebook 03 loads them) load and evaluate to the
-    same eval.json every time. Their shipped numbers come back only on a CPU that rounds as the one that evaluated
-    them (another rounds differently, and 1,000 MuJoCo steps amplify it: docs/implementation_details.md, rest.py
-    11), so that equality is reported, not asserted: an expected failure naming the keys that differ."""
+    """The evaluation-only runs in results/checkpoints (notebook 03 loads them) load and evaluate to their shipped
+    eval.json, bit for bit: the fixed code paths make 1,000 MuJoCo steps of every skill the same on every AVX2 CPU."""
     shipped = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "results", "checkpoints",
                            f"Hopper-v4__{algo}")
     copy = tmp_path / algo
@@ -128,14 +126,11 @@ def test_shipped_hopper_checkpoints_evaluate_to_their_eval_json(tmp_path, algo):
     assert saved["env_steps"] == 999_424 and len(saved["max_abs_x"]) == 10
     first = rest.main(rest.Args(eval=str(copy)))
     assert rest.main(rest.Args(eval=str(copy))) == first
-    assert first.keys() == saved.keys() and first["env_steps"] == saved["env_steps"]
-    if first != saved:
-        differ = sorted(key for key in saved if first[key] != saved[key])
-        pytest.xfail(f"this CPU rounds differently from the one that evaluated the shipped run: {differ} differ")
+    assert first == saved
 
 
 def test_x_coverage_counts_the_distinct_1m_cells_the_evaluation_rollouts_visit(tmp_path):
-    """Issue 14, LSD/METRA's coverage: each rollout moves < 1 m per step from x = 0, so the cells visited by all
+    """LSD/METRA's coverage: each rollout moves < 1 m per step from x = 0, so the cells visited by all
     rollouts are every cell from the lowest x to the highest; the skills end forward, backward or in place."""
     args = tiny_args(tmp_path, "HalfCheetah-v4", num_skills=3)
     result = rest.main(args)
@@ -152,7 +147,7 @@ def test_x_coverage_counts_the_distinct_1m_cells_the_evaluation_rollouts_visit(t
 
 
 def test_ant_trains_with_x_and_y_hidden_from_the_policy_and_reports_xy_coverage(tmp_path):
-    """Issue 14, beyond the paper: Ant-v5 through the same rule; the x-y cells of all rollouts are counted."""
+    """Beyond the paper: Ant-v5 through the same rule; the x-y cells of all rollouts are counted."""
     args = tiny_args(tmp_path, "Ant-v5", num_steps=64, total_timesteps=64 * 4)
     result = rest.main(args)
     assert 1 <= result["xy_coverage"] <= result["x_coverage"] * 1000
@@ -164,7 +159,7 @@ def test_ant_trains_with_x_and_y_hidden_from_the_policy_and_reports_xy_coverage(
     ("CartPole-v1", ["CartPole-v1", "exclude_current_positions_from_observation"]),
     ("NoSuchRobot-v9", ["NoSuchRobot-v9", "DoorMaze-v0", "Hopper-v4"])])
 def test_an_env_without_the_position_switch_is_refused_in_one_line(tmp_path, env_id, words):
-    """Issue 14: an env whose constructor cannot hide the position from the policy (or no env at all) gets one line
+    """An env whose constructor cannot hide the position from the policy (or no env at all) gets one line
     and exit status 2."""
     done = subprocess.run([sys.executable, os.path.join(ROOT, "rest.py"), "--env-id", env_id], capture_output=True,
                           text=True, cwd=tmp_path, timeout=120)
@@ -174,7 +169,7 @@ def test_an_env_without_the_position_switch_is_refused_in_one_line(tmp_path, env
 
 @pytest.mark.parametrize("algo", ["rest", "diayn"])
 def test_init_from_starts_ppo_from_exactly_the_saved_skill(tmp_path, algo):
-    """Issue 15: --init-from RUN --init-skill K gives PPO skill K's policy, value and normaliser: its first actions
+    """--init-from RUN --init-skill K gives PPO skill K's policy, value and normaliser: its first actions
     (sampled with one seeded generator, and the mode) and values are the skill's. DIAYN's shared network has its
     one-hot skill input folded into the first layers."""
     source = tiny_args(tmp_path, "Hopper-v4", algo=algo, num_skills=3, run_name="source")
@@ -199,7 +194,7 @@ def test_init_from_starts_ppo_from_exactly_the_saved_skill(tmp_path, algo):
 
 
 def test_init_from_refuses_what_does_not_fit(tmp_path, capsys, monkeypatch):
-    """Issue 15: --init-from only for --algo ppo, and only a skill the run has, of the same env and width."""
+    """--init-from only for --algo ppo, and only a skill the run has, of the same env and width."""
     source = tiny_args(tmp_path, "Hopper-v4", num_skills=2, run_name="source")
     rest.main(source)
     folder = os.path.join(source.runs_dir, "source")

@@ -19,7 +19,8 @@ SCRIPT = os.path.join(ROOT, "studies", "navigation.py")
 spec = importlib.util.spec_from_file_location("navigation", SCRIPT)
 navigation = importlib.util.module_from_spec(spec)
 spec.loader.exec_module(navigation)
-from studies.runner import rest_version  # noqa: E402
+from studies.plumbing import runner  # noqa: E402
+from studies.plumbing.runner import rest_version  # noqa: E402
 
 
 def fake_run(maze, algo, seed, sc, mi):
@@ -27,7 +28,7 @@ def fake_run(maze, algo, seed, sc, mi):
 
 
 def test_aggregate_takes_each_seeds_mean_then_an_interval_over_seeds_and_reST_s_probability_of_improvement():
-    """Issue 16: a seed's value is the mean of its 3 evaluations; over seeds the mean with a 95% bootstrap
+    """A seed's value is the mean of its 3 evaluations; over seeds the mean with a 95% bootstrap
     interval; ReST's probability of improvement over each other algorithm is the share of seed pairs it wins."""
     runs = [fake_run("DoorMaze", "rest", 1, [0.5, 0.6, 0.7], [1.0, 1.0, 1.0]),
             fake_run("DoorMaze", "rest", 2, [0.9, 0.9, 0.9], [2.0, 2.0, 2.0]),
@@ -46,7 +47,7 @@ def test_aggregate_takes_each_seeds_mean_then_an_interval_over_seeds_and_reST_s_
 
 
 def test_curves_give_every_evaluation_step_with_an_interval_over_seeds(tmp_path):
-    """Issue 16: SC and MI against env steps from each run's eval_history.jsonl, at the steps all seeds have."""
+    """SC and MI against env steps from each run's eval_history.jsonl, at the steps all seeds have."""
     runs = []
     for seed, values in ((1, [0.2, 0.4, 0.6]), (2, [0.4, 0.6])):
         folder = tmp_path / str(seed)
@@ -77,37 +78,53 @@ def test_help_names_every_algorithm_and_the_default_budget():
         assert word in result.stdout
 
 
-def test_run_one_reuses_only_finished_runs_and_records_the_rest_py_it_starts(tmp_path, monkeypatch):
-    """--skip-existing keeps a run whose eval.json is of the full budget; any other run starts afresh,
-    with the algorithm's flags, one thread, and the blob id of the rest.py it was started with."""
+def test_a_finished_run_folder_of_this_code_is_reused_and_any_other_run_starts_afresh(tmp_path, monkeypatch):
+    """--skip-existing keeps a run whose folder holds a finished run (finished.json) of the job's own command,
+    started by this rest.py; any other run starts afresh, with the algorithm's rest.py --algo, one thread, and the
+    blob id of the rest.py it was started with."""
     monkeypatch.chdir(tmp_path)
     launched = []
 
     def fake_rest(command, env, **kwargs):
         launched.append((command, env["OMP_NUM_THREADS"]))
-        with open(os.path.join(navigation.run_dir("DoorMaze", "diayn-i", 1), "eval.json"), "w") as f:
-            json.dump(dict(env_steps=6400, fresh=True), f)
+        directory = navigation.run_dir("DoorMaze", "diayn-i", 1)
+        for name, content in (("eval.json", dict(env_steps=9600, fresh=True)),
+                              ("eval_history.jsonl", dict(env_steps=9600, state_coverage_repeats=[0.5],
+                                                          mutual_information_repeats=[1.0]))):
+            Path(directory, name).write_text(json.dumps(content) + "\n")
         return subprocess.CompletedProcess(command, 0)
 
     monkeypatch.setattr(subprocess, "run", fake_rest)  # the study runs rest.py through it
-    directory = navigation.run_dir("DoorMaze", "diayn-i", 1)
+    monkeypatch.setattr(navigation, "entry_of", lambda job, finished: dict(  # what the run's entry is made of
+        job.key, **navigation.read_eval(job.run_dir), rest_py=finished["rest_py"], state_coverage=0.5,
+        mutual_information=1.0))
+    monkeypatch.setattr(navigation, "report_of", lambda runs, previous, args, **extra: dict(runs=runs))
+    finished = navigation.Args(total_timesteps=6400, skip_existing=True)
+    job = navigation.job("DoorMaze", "diayn-i", 1, finished)
+    directory = job.run_dir
     os.makedirs(directory)
-    with open(os.path.join(directory, "eval.json"), "w") as f:
-        json.dump(dict(env_steps=6400), f)
-    finished = navigation.Args(total_timesteps=6400 + 100, skip_existing=True)  # a finished run reports 6400
-    with open(os.path.join(directory, "eval_history.jsonl"), "w") as f:
-        f.write(json.dumps(dict(env_steps=6400)) + "\n")  # a run of an older rest.py without it: run again
-    assert navigation.run_one("DoorMaze", "diayn-i", 1, finished) == (dict(env_steps=6400), True)
-    assert launched == []
+    Path(directory, "study_command.json").write_text(json.dumps(dict(command=job.command, rest_py=rest_version())))
+    study = navigation.study(finished)
+    [entry], _ = runner.run(study, [job], finished)  # no finished.json: not a finished run
+    assert (entry["fresh"], entry["reused"]) == (True, False) and len(launched) == 1
+    os.remove(study.results)  # a fresh clone's folder without the results file: the folder alone is reused
+    [entry], _ = runner.run(study, [job], finished)
+    assert (entry["fresh"], entry["reused"]) == (True, True) and len(launched) == 1
+    os.remove(study.results)
+    Path(directory, "study_command.json").write_text(json.dumps(dict(command=job.command, rest_py="0" * 40)))
+    [entry], _ = runner.run(study, [job], finished)  # another rest.py's run: afresh
+    assert (entry["fresh"], entry["reused"]) == (True, False) and len(launched) == 2
+    assert json.loads(Path(directory, "study_command.json").read_text())["rest_py"] == rest_version()
+    launched.clear()
     longer = navigation.Args(total_timesteps=9600, skip_existing=True)
-    assert navigation.run_one("DoorMaze", "diayn-i", 1, longer) == (dict(env_steps=6400, fresh=True), False)
+    [entry], _ = runner.run(navigation.study(longer), [navigation.job("DoorMaze", "diayn-i", 1, longer)], longer)
+    assert (entry["env_steps"], entry["fresh"], entry["reused"]) == (9600, True, False)
     command, threads = launched[0]
-    assert command[command.index("--algo") + 1] == "diayn"
-    assert command[command.index("--skill-nets") + 1] == "independent"
+    assert command[command.index("--algo") + 1] == "diayn-i"
     assert command[command.index("--run-name") + 1] == os.path.join("navigation", "DoorMaze", "diayn-i", "1")
     assert command[command.index("--total-timesteps") + 1] == "9600"
     assert threads == "1"
-    assert navigation.read_version(directory) == rest_version()
+    assert json.loads(Path(directory, "study_command.json").read_text())["rest_py"] == rest_version()
 
 
 def test_tiny_study_writes_every_output(tmp_path):
@@ -132,7 +149,7 @@ def test_tiny_study_writes_every_output(tmp_path):
 
 
 def test_a_maze_file_joins_the_study_under_its_own_name(tmp_path, monkeypatch):
-    """Issue 17: --maze-files runs your own maze as the four are run: its runs in navigation.json, its Figure 4
+    """--maze-files runs your own maze as the four are run: its runs in navigation.json, its Figure 4
     panel; a malformed file stops the study at once with one line (exit status 2)."""
     maze_file = tmp_path / "LMaze.json"
     maze_file.write_text(json.dumps({"name": "LMaze", "walls": [[0.5, 0.0, 0.5, 0.7]], "start": [0.25, 0.25],
@@ -153,7 +170,7 @@ def test_a_maze_file_joins_the_study_under_its_own_name(tmp_path, monkeypatch):
 
 def test_every_finished_run_is_in_the_results_file_and_skip_existing_reuses_it_without_its_folder(tmp_path,
                                                                                                  monkeypatch, capsys):
-    """Issue 16, continuation: each run is written to results/<name>.json as soon as it finished; --skip-existing
+    """Each run is written to results/<name>.json as soon as it finished; --skip-existing
     reuses it from there (a fresh clone has no run folders); the figure of the first seed's converged skills is
     drawn where its folders are, and left as it is where they are gone. Another --name keeps the default study's
     file. (The study's main() in this process; its runs are rest.py processes, as from the command line.)"""
@@ -203,17 +220,18 @@ def test_a_run_recorded_on_its_own_keeps_what_only_the_study_s_end_writes(tmp_pa
         with open(tmp_path / "results" / "navigation.json") as f:
             return json.load(f)
 
-    navigation.record(entry(1), args)
+    study = navigation.study(args)
+    runner.record(study, navigation.job("DoorMaze", "rest", 1, args), entry(1))
     shares = {"rest_converged": {"1": {"cells_50": 0.45, "cells_10": 0.96}, "mean_cells_50": 0.45}}
-    navigation.write_report(report()["runs"], args, exploration_degradation=shares, workers=2, wall_seconds=5.0)
-    navigation.record(entry(2), args)
+    runner.write(study, report()["runs"], report(), exploration_degradation=shares, workers=2, wall_seconds=5.0)
+    runner.record(study, navigation.job("DoorMaze", "rest", 2, args), entry(2))
     assert report()["seeds"] == [1, 2] and report()["exploration_degradation"] == shares
     assert report()["workers"] == 2 and report()["wall_seconds"] == 5.0
-    navigation.write_report(report()["runs"], args, workers=1, wall_seconds=7.0)  # an end without Figure 1's folders
+    runner.write(study, report()["runs"], report(), workers=1, wall_seconds=7.0)  # an end without Figure 1's folders
     assert report()["exploration_degradation"] == shares and report()["workers"] == 1
     assert list(report())[-1] == "runs"
     other = navigation.Args(mazes=("DoorMaze",), algos=("rest",), seeds=(1,), total_timesteps=76800)
-    navigation.record(entry(1, 76800), other)
+    runner.record(navigation.study(other), navigation.job("DoorMaze", "rest", 1, other), entry(1, 76800))
     assert report()["total_timesteps"] == 76800 and "exploration_degradation" not in report()
     assert len(report()["runs"]) == 3
 
@@ -286,15 +304,15 @@ def test_a_study_stopped_in_the_middle_of_a_run_goes_on_from_its_checkpoint_to_t
 
     monkeypatch.chdir(tmp_path / "straight")
     directory = navigation.run_dir("DoorMaze", "rest", 1)
-    command = navigation.command_of("DoorMaze", "rest", 1, navigation.Args(total_timesteps=70400), directory)
-    assert navigation.start_or_resume(command, directory, False) == command  # a study without --skip-existing
+    command = [sys.executable, *navigation.job("DoorMaze", "rest", 1, navigation.Args(total_timesteps=70400)).command]
+    assert runner.start_or_resume(command, directory, False) == command  # a study without --skip-existing
     assert os.listdir(directory) == ["study_command.json"]
     Path(directory, "checkpoint.pt").write_bytes(b"")
-    assert navigation.start_or_resume(command, directory, True)[2:] == ["--resume", directory]  # its own command
+    assert runner.start_or_resume(command, directory, True)[2:] == ["--resume", directory]  # its own command
     started = json.loads(Path(directory, "study_command.json").read_text())
     Path(directory, "study_command.json").write_text(json.dumps(dict(started, rest_py="0" * 40)))
-    assert navigation.start_or_resume(command, directory, True) == command  # another rest.py: afresh, emptied
+    assert runner.start_or_resume(command, directory, True) == command  # another rest.py: afresh, emptied
     assert os.listdir(directory) == ["study_command.json"]
     Path(directory, "checkpoint.pt").write_bytes(b"")
-    assert navigation.start_or_resume(command + ["--alpha", "3"], directory, True) == command + ["--alpha", "3"]
+    assert runner.start_or_resume(command + ["--alpha", "3"], directory, True) == command + ["--alpha", "3"]
     assert os.listdir(directory) == ["study_command.json"]

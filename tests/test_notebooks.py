@@ -41,12 +41,18 @@ WRONG_ANSWERS = {
          "return alpha * rnd_error / 2"),  # the mean of the two errors, Eq. 7's small-alpha limit only
         ("# Check: exercise 4c", 'my_states_covered = {0.1: 7, 10.0: 8, "hard min": 7}',
          'my_states_covered = {0.1: 7, 10.0: 8, "hard min": 8}'),  # the hard minimum as the large-alpha limit
+        ("# Check: exercise 5a", "return math.log(others.shape[0]) - torch.logsumexp(-alpha * others, 0)",
+         "return -torch.log(torch.exp(-alpha * others).mean(0))"),  # Eq. 7 as written: infinite for a large alpha
+        ("# Check: exercise 5b", "return others.min(0).values", "return errors.min(0).values"),  # its own RND counted
     ],
     "02_mazes.ipynb": [
         ("# Check: exercise 1a", "my_visited[cells[:, 0], cells[:, 1]] = True",
          "my_visited[cells[:, 1], cells[:, 0]] = True"),  # indexed [y cell, x cell]
         ("# Check: exercise 1b", "my_state_coverage = (my_visited & reachable).sum() / reachable.sum()",
          "my_state_coverage = ((my_visited & reachable).sum() + 1) / reachable.sum()"),  # one cell too many
+        ("# Check: exercise 2a", "return my_entropy(marginal) - my_entropy(given_skill).mean()",
+         "return my_entropy(marginal) - my_entropy(given_skill).sum()"),  # the conditional entropies summed
+        ("# Check: exercise 2b", "marginal = given_skill.mean(0)", "marginal = counts.sum(0) / counts.sum()"),  # pooled
     ],
     "03_locomotion.ipynb": [
         ("# Check: exercise 1a", "max(np.abs(path[:, 0]).max()", "max(np.abs(path[:, 1]).max()"),  # torso height
@@ -55,6 +61,8 @@ WRONG_ANSWERS = {
          "my_policy_inputs = reloaded.reward_model.networks[0].predictor[0].in_features"),  # the RND's inputs
         ("# Check: exercise 1d", "my_rnd_inputs = reloaded.reward_model.networks[0].predictor[0].in_features",
          "my_rnd_inputs = reloaded.skills[0].actor[0].in_features"),  # the policy's inputs
+        ("# Check: exercise 2", "for skill in range(num_skills) for _ in range(epochs_per_skill)]",
+         "for _ in range(epochs_per_skill) for skill in range(num_skills)]"),  # the skills interleaved, as in parallel
     ],
 }
 
@@ -297,3 +305,45 @@ def test_committed_solution_text_gives_the_full_budget_time_its_last_cell_prints
     stated = re.findall(r"([\d.]+ s) at the full budget",
                         "\n".join(cell.source for cell in notebook.cells if cell.cell_type == "markdown"))
     assert len(ran_in) == 1 and stated and set(stated) == set(ran_in), (stated, ran_in)
+
+
+# The grader, notebooks/grade.py: its checks live outside the student copies and look at what the student's code
+# computes, so it must give full marks to the solutions and none to the shipped copies or to the wrong answers above.
+def grader():
+    import importlib.util
+    spec = importlib.util.spec_from_file_location("grade", ROOT / "notebooks" / "grade.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def part_of(marker):
+    return marker[len(CHECK):].strip()
+
+
+@pytest.mark.parametrize("path", NOTEBOOKS, ids=lambda path: path.name)
+def test_grader_gives_full_marks_to_the_solution_and_none_to_the_shipped_student_copy(path):
+    """python notebooks/grade.py marks every part of the solution right and every part of the student copy as shipped
+    wrong, and it grades a part for every check cell of the notebook."""
+    grade = grader()
+    solution, student = grade.grade(SOLUTIONS / path.name), grade.grade(path)
+    checks = [part_of(first_line(cell)) for cell in nbformat.read(path, as_version=4).cells if is_check(cell)]
+    assert [part for part, _, _ in solution] == checks == [part for part, _, _ in student]
+    assert [(part, why) for part, mark, why in solution if not mark] == []
+    assert [part for part, mark, _ in student if mark] == []
+
+
+@pytest.mark.parametrize("path", NOTEBOOKS, ids=lambda path: path.name)
+def test_grader_marks_every_wrong_answer_wrong(path, tmp_path):
+    """the solution with every wrong answer of WRONG_ANSWERS put in its answer cells gets no mark from the grader:
+    its checks catch each wrong answer on inputs of their own, not only the notebook's check cells."""
+    notebook = nbformat.read(SOLUTIONS / path.name, as_version=4)
+    for marker, right, wrong in WRONG_ANSWERS[path.name]:
+        cells = [cell for cell in notebook.cells if is_answer(cell) and right in cell.source]
+        assert len(cells) == 1, f"{marker}: {right!r} is in {len(cells)} answer cells"
+        cells[0].source = cells[0].source.replace(right, wrong)
+    nbformat.write(notebook, tmp_path / path.name)
+    marks = grader().grade(tmp_path / path.name)
+    wrong_parts = {part_of(marker) for marker, _, _ in WRONG_ANSWERS[path.name]}
+    assert wrong_parts <= {part for part, _, _ in marks}
+    assert [part for part, mark, _ in marks if mark and part in wrong_parts] == []

@@ -1,4 +1,4 @@
-"""The studies on Ray (issue 17): with --ray-address every rest.py run is a task on a Ray cluster, and the study
+"""The studies on Ray: with --ray-address every rest.py run is a task on a Ray cluster, and the study
 writes what the local study writes; a run that fails or is lost on the cluster is named, never dropped.
 
 The tests start a real two-node cluster on this machine: a head at 127.0.0.2 and a worker at 127.0.0.3 (loopback
@@ -40,6 +40,7 @@ def load(name):
 
 
 navigation = load("navigation")
+from studies.plumbing import cluster as ray_tasks  # noqa: E402
 
 
 def wait_for(log, text, process, seconds=60):
@@ -109,7 +110,14 @@ def navigation_on_ray(cluster, tmp_path_factory):
     out, err = io.StringIO(), io.StringIO()
     with pytest.MonkeyPatch.context() as patch, contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
         patch.chdir(folder)
-        patch.setitem(navigation.ALGOS, "dads", ["--algo", "no-such-algorithm"])
+        job = navigation.job
+
+        def failing(maze, algo, seed, args, env_id=None):  # DADS's rest.py is given an unknown --algo
+            made = job(maze, algo, seed, args, env_id)
+            if algo == "dads":
+                made.command[made.command.index("--algo") + 1] = "no-such-algorithm"
+            return made
+        patch.setattr(navigation, "job", failing)
         with pytest.raises(SystemExit) as exit_status:
             navigation.main(navigation_args(cluster, algos=("rest", "diayn", "dads")))
     return folder, exit_status.value.code, out.getvalue(), err.getvalue()
@@ -196,7 +204,7 @@ def test_a_run_that_fails_on_a_worker_is_named_and_rerun_with_skip_existing(clus
 def test_a_run_lost_on_the_cluster_is_named_and_not_dropped(cluster, tmp_path, monkeypatch, capsys):
     """A task whose worker process dies (every retry) is reported by name, as a failed run."""
     monkeypatch.chdir(tmp_path)
-    monkeypatch.setattr(navigation.cluster, "train", lambda command, directory, threads: os._exit(1))
+    monkeypatch.setattr(ray_tasks, "train", lambda command, directory, threads: os._exit(1))
     with pytest.raises(SystemExit) as exit_status:
         navigation.main(navigation.Args(mazes=("DoorMaze",), algos=("rest",), seeds=(1,), total_timesteps=38400,
                                         ray_address=cluster[0], ray_node_ip=HEAD))
@@ -208,8 +216,8 @@ def test_a_run_lost_on_the_cluster_is_named_and_not_dropped(cluster, tmp_path, m
 
 
 def test_a_run_with_cuda_asks_for_a_gpu_and_others_for_cpus_only():
-    assert navigation.cluster.resources(["rest.py", "--cuda"], 1) == dict(num_cpus=1, num_gpus=1)
-    assert navigation.cluster.resources(["rest.py", "--algo", "rest"], 2) == dict(num_cpus=2, num_gpus=0)
+    assert ray_tasks.resources(["rest.py", "--cuda"], 1) == dict(num_cpus=1, num_gpus=1)
+    assert ray_tasks.resources(["rest.py", "--algo", "rest"], 2) == dict(num_cpus=2, num_gpus=0)
 
 
 def test_the_local_studies_do_not_import_ray():

@@ -16,7 +16,7 @@ SCRIPT = os.path.join(ROOT, "studies", "sensitivity.py")
 spec = importlib.util.spec_from_file_location("sensitivity", SCRIPT)
 sensitivity = importlib.util.module_from_spec(spec)
 spec.loader.exec_module(sensitivity)
-from studies.runner import rest_version  # noqa: E402
+from studies.plumbing.runner import rest_version  # noqa: E402
 
 
 def fake_rest(launched):
@@ -27,7 +27,8 @@ def fake_rest(launched):
         value = lambda name: float(command[command.index(name) + 1])  # noqa: E731
         sc = value("--alpha") / 10 if "--alpha" in command else value("--model-learning-rate") * 10
         directory = os.path.join("runs", command[command.index("--run-name") + 1])
-        steps = sensitivity.navigation.final_steps(int(command[command.index("--total-timesteps") + 1]))
+        batch = sensitivity.rest.PRESETS["maze"]["num_envs"] * sensitivity.rest.PRESETS["maze"]["num_steps"]
+        steps = int(command[command.index("--total-timesteps") + 1]) // batch * batch  # as rest.py stops
         result = dict(env_steps=steps, state_coverage_repeats=[sc] * 3, mutual_information_repeats=[1.0, 1.5, 2.0])
         with open(os.path.join(directory, "eval.json"), "w") as f:
             json.dump(result, f)
@@ -45,7 +46,7 @@ def tiny_args(**changes):
 
 
 def test_the_default_grids_are_3_by_3_around_rest_py_s_maze_defaults():
-    """The issue's grids: alpha 0.3/1/3 x frequency 1/3/10; the discriminator's learning rate 1e-3/3e-3/1e-2 x
+    """The grids: alpha 0.3/1/3 x frequency 1/3/10; the discriminator's learning rate 1e-3/3e-3/1e-2 x
     steps 3/10/30, each with rest.py's maze default in the middle, on DoorMaze and 9RoomMaze, 3 seeds."""
     args = sensitivity.Args()
     for name, values in (("alpha", (0.3, 1.0, 3.0)), ("rnd_frequency", (1.0, 3.0, 10.0)),
@@ -72,7 +73,7 @@ def test_every_rest_py_command_carries_its_cells_values_in_its_own_folder(tmp_pa
             assert "--model-learning-rate" not in command and "--model-steps" not in command
             cells.add(("rest", command[command.index("--alpha") + 1], command[command.index("--rnd-frequency") + 1]))
         else:
-            assert command[command.index("--skill-nets") + 1] == "shared" and "--alpha" not in command
+            assert sensitivity.rest.ALGORITHMS[command[command.index("--algo") + 1]].shared and "--alpha" not in command
             cells.add(("diayn", command[command.index("--model-learning-rate") + 1],
                        command[command.index("--model-steps") + 1]))
     assert cells == {("rest", "0.3", "3.0"), ("rest", "1.0", "3.0"), ("diayn", "0.003", "10"), ("diayn", "0.01", "10")}

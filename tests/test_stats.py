@@ -1,11 +1,11 @@
-"""studies/stats.py: the 95% bootstrap interval over seeds and the probability of improvement (issue 16)."""
+"""studies/plumbing/stats.py: the 95% bootstrap interval over seeds and the probability of improvement."""
 
 import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from studies.stats import bootstrap_ci, interval, probability_of_improvement
+from studies.plumbing.stats import bootstrap_ci, interval, probability_of_improvement
 
 seeds = st.lists(st.floats(-1e3, 1e3), min_size=1, max_size=8)
 

@@ -180,7 +180,7 @@ def test_sensitivity_tables_lay_each_grid_out_as_rows_by_columns_with_the_defaul
     args = sensitivity.Args(mazes=("DoorMaze",), alpha=(1.0, 3.0), rnd_frequency=(3.0, 10.0),
                             model_learning_rate=(3e-3,), model_steps=(10, 30), seeds=(1, 2), total_timesteps=1000)
     monkeypatch.chdir(tmp_path)
-    report = sensitivity.write_report(runs, args)
+    report = sensitivity.report_of(runs, {}, args)
     parts = tables.sensitivity_tables(report).split("\n\n")
     assert len(parts) == 3  # ReST's grid, DIAYN's grid, the claim
     rest_lines, diayn_lines = parts[0].splitlines(), parts[1].splitlines()

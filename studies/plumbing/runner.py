@@ -1,0 +1,361 @@
+"""What every study needs, so that a study declares only what is its own (studies/README.md).
+
+A study is a list of jobs, each one training run: `python rest.py ...` (or studies/variants.py) in its own process
+and its own run folder. The runner trains them, `--workers` at a time or as tasks on a Ray cluster
+(`--ray-address`, studies/plumbing/cluster.py), prints each job's status line as it ends, names every failed one,
+and records each finished run in the study's results file at once, so that a stopped study loses nothing:
+
+- one study at a time per results file: a second one waits, saying so in one line, until the first has ended;
+- a results file that is not one (truncated, not JSON) stops the study before anything trains: one line, exit 2;
+- every write re-reads the file under its lock and replaces only the entries of the same run, atomically;
+- with --skip-existing a recorded entry (or a finished run folder) is reused only when it was trained by this
+  rest.py, or by one that benchmarks/equivalent.json declares to train the same numbers; a run a stopped study left
+  unfinished goes on from its last checkpoint (rest.py --resume); every other run starts afresh;
+- a run folder that another process holds (rest.py locks its run folder) is never emptied: that job fails.
+"""
+
+import contextlib
+import fcntl
+import hashlib
+import json
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable, Optional
+
+ROOT = Path(__file__).resolve().parents[2]
+sys.path.insert(0, str(ROOT))
+from runs import write_atomically  # noqa: E402
+
+STARTED = "study_command.json"  # in a run folder: the command that started the run, and rest.py's blob id
+FINISHED = "finished.json"  # in a run folder: written once its command exited 0 (blob id, seconds, resumed)
+EQUIVALENT = ROOT / "benchmarks" / "equivalent.json"
+
+
+@dataclass
+class Options:
+    """The flags every study has (a study's Args inherits them)."""
+    workers: int = 2
+    """runs at once, one process per core"""
+    skip_existing: bool = False
+    """reuse the runs of these settings in the results file that this rest.py trained (or one declared equivalent
+    in benchmarks/equivalent.json), also from a fresh clone without run folders; a run a stopped study left
+    unfinished goes on from its last checkpoint; other runs start afresh"""
+    ray_address: Optional[str] = None
+    """run every run as a task on this Ray cluster (its head's host:port, or auto) instead of --workers local
+    processes; the run folders, results and figures are those of a local study (docs/cluster.md)"""
+    ray_node_ip: Optional[str] = None
+    """this machine's address in the Ray cluster, where Ray cannot tell it (several interfaces, loopback)"""
+    ray_cpus_per_run: int = 1
+    """CPUs each run's Ray task asks for; a run with --cuda asks for a GPU"""
+
+
+@dataclass
+class Job:
+    """One run of a study."""
+    name: str
+    """how status lines and failures name it: "DoorMaze rest seed 1" """
+    spec: dict
+    """how the results file's `failed` lists it"""
+    key: dict
+    """the entry fields that make a recorded entry this run"""
+    run_dir: str
+    command: list
+    """the script and its flags (rest.py or studies/variants.py); the runner starts it with this Python"""
+
+
+@dataclass
+class Study:
+    """What a study declares besides its jobs."""
+    name: str
+    """its script's name in studies/, without .py: the results file's command and the study's lines say it"""
+    results: str
+    """its results file"""
+    entry: Callable
+    """entry(job, finished) -> the results file's entry of a finished run (finished: its finished.json)"""
+    report: Callable
+    """report(entries, previous, **extra) -> the results file's content, every entry in it (the runner adds the
+    study's command and the rest.py blobs that trained the entries); previous: the file as it was"""
+    status: Callable
+    """status(entry) -> what a finished run's status line says"""
+    reusable: Callable = lambda job, entry: True
+    """whether a recorded entry of this run may be reused beyond its key and its rest.py (locomotion: its shipped
+    checkpoint is there)"""
+    recorded: Callable = lambda entry: True
+    """which entries of the file this study reads (an older study's entries lacking a field: dropped)"""
+
+
+# ----------------------------------------------------------------------------- which code trained a run
+def rest_version(rest_py=None):
+    """rest.py's git blob id (`git hash-object rest.py`): which code a run was trained with."""
+    source = Path(rest_py or ROOT / "rest.py").read_bytes()
+    return hashlib.sha1(b"blob %d\0" % len(source) + source).hexdigest()
+
+
+def trained_by_this_code(blob):
+    """Whether a run of rest.py blob `blob` has the numbers this rest.py would train: the same blob, or one from
+    which benchmarks/equivalent.json's from -> to links (each a recorded equivalence check) reach this one."""
+    links = json.loads(EQUIVALENT.read_text())["equivalent"] if EQUIVALENT.is_file() else []
+    seen, current = set(), rest_version()
+    while blob not in seen:
+        if blob == current:
+            return True
+        seen.add(blob)
+        blob = next((link["to"] for link in links if link["from"] == blob), None)
+    return False
+
+
+# ----------------------------------------------------------------------------- the results file
+_held, _writing = {}, threading.RLock()  # results files this process holds; one write at a time in it
+
+
+@contextlib.contextmanager
+def holding(path):
+    """Hold the results file `path` for this process: another study on it waits until this one ends (one line
+    says so). The lock is a file in the system's temporary folder named by the file's absolute path (flock: it goes
+    with the process, however it ends)."""
+    where = os.path.abspath(path)
+    if where in _held:  # this process holds it already: a study recording one of its runs
+        yield
+        return
+    name = "rest-study-" + hashlib.sha1(where.encode()).hexdigest()[:16] + ".lock"
+    lock = os.open(os.path.join(tempfile.gettempdir(), name), os.O_RDWR | os.O_CREAT, 0o666)
+    try:
+        try:
+            fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            holder = os.pread(lock, 32, 0).decode(errors="replace").strip() or "?"
+            print(f"{path} is being written by another study (pid {holder}); waiting for it to end", flush=True)
+            fcntl.flock(lock, fcntl.LOCK_EX)
+        os.ftruncate(lock, 0)
+        os.pwrite(lock, str(os.getpid()).encode(), 0)
+        _held[where] = lock
+        yield
+    finally:
+        _held.pop(where, None)
+        os.close(lock)
+
+
+def read_results(path, script=None):
+    """A results file's content ({} where there is none). A file that is not one exits with one line naming it and
+    exit status 2 (`script`: the study's name for that line)."""
+    if not os.path.isfile(path):
+        return {}
+    try:
+        with open(path) as f:
+            report = json.load(f)
+        if isinstance(report, dict):
+            return report
+        problem = "not a JSON object"
+    except (OSError, ValueError) as error:
+        problem = str(error)
+    print(f"{script or Path(sys.argv[0]).name}: error: {path} is not a results file ({problem}); move it away or "
+          "mend it, nothing was trained", file=sys.stderr)
+    sys.exit(2)
+
+
+def saved_entries(study):
+    """The entries in the study's results file so far (each written as soon as its run finished)."""
+    return [e for e in read_results(study.results).get("runs", []) if study.recorded(e)]
+
+
+def is_run(entry, job):
+    return all(entry.get(name) == value for name, value in job.key.items())
+
+
+def write(study, entries, previous, **extra):
+    """The results file, atomically: study.report's content of `entries`, with `extra` (what a study's end adds)."""
+    head = dict(command=" ".join(["python", f"studies/{study.name}.py", *sys.argv[1:]]),
+                rest_py_versions=sorted({e.get("rest_py") for e in entries}, key=str))
+    report = study.report(entries, previous, **extra)
+    return write_json(study.results, {**head, **{key: value for key, value in report.items() if key not in head}})
+
+
+def write_json(path, report):
+    """Write a results file atomically (a killed study leaves the old one or the new one, never half of one)."""
+    os.makedirs(os.path.dirname(path) or ".", exist_ok=True)
+    text = json.dumps(report, indent=1, allow_nan=False).encode()
+    write_atomically(path, lambda f: f.write(text))
+    return report
+
+
+def record(study, job, entry):
+    """Add a finished run to the results file at once (a killed study keeps it), in place of any entry of the same
+    run, and strike it from the file's failed runs; what another writer recorded stays."""
+    with holding(study.results), _writing:
+        previous = read_results(study.results)
+        previous = dict(previous, failed=[f for f in previous.get("failed", []) if f != job.spec])
+        write(study, [e for e in saved_entries(study) if not is_run(e, job)] + [entry], previous)
+
+
+def finish(study, jobs, runs, **extra):
+    """The study's end: the results file with this study's finished runs (run's) and the runs of
+    other jobs recorded before (a failed job's older entry is not kept), with `extra`; its content."""
+    with holding(study.results), _writing:
+        others = [e for e in saved_entries(study) if not any(is_run(e, job) for job in jobs)]
+        return write(study, others + [{k: v for k, v in r.items() if k != "reused"} for r in runs],
+                     read_results(study.results), **extra)
+
+
+# ----------------------------------------------------------------------------- one run
+def start_or_resume(command, run_dir, resume):
+    """The command that trains the run in run_dir. With resume (a study's --skip-existing), where run_dir holds a
+    checkpoint of a run started by this very command with this rest.py (a study stopped in the middle of it),
+    `--resume run_dir`: rest.py goes on from its last checkpoint exactly as if it had not stopped. Otherwise
+    run_dir is emptied and `command` starts afresh (STARTED records it); None where another process holds run_dir.
+    The interpreter, command[0], may differ."""
+    started = dict(command=command[1:], rest_py=rest_version())
+    path = os.path.join(run_dir, STARTED)
+    if resume and os.path.isfile(os.path.join(run_dir, "checkpoint.pt")) and read_json(path) == started:
+        return command[:2] + ["--resume", run_dir]
+    if os.path.isdir(run_dir):
+        folder = os.open(run_dir, os.O_RDONLY)
+        try:
+            fcntl.flock(folder, fcntl.LOCK_EX | fcntl.LOCK_NB)  # rest.py holds its run folder so while it runs
+        except BlockingIOError:
+            return None
+        finally:
+            os.close(folder)
+    shutil.rmtree(run_dir, ignore_errors=True)
+    os.makedirs(run_dir)
+    with open(path, "w") as f:
+        json.dump(started, f)
+    return command
+
+
+def read_json(path):
+    if not os.path.isfile(path):
+        return None
+    with open(path) as f:
+        return json.load(f)
+
+
+def finished_folder(job):
+    """Its finished.json where the job's run folder holds a finished run of its command trained by this code."""
+    started, finished = read_json(os.path.join(job.run_dir, STARTED)), read_json(os.path.join(job.run_dir, FINISHED))
+    if started is None or finished is None or started["command"] != job.command:
+        return None
+    return finished if trained_by_this_code(started["rest_py"]) else None
+
+
+def ended(study, job, code, seconds, resumed=False, recording=True):
+    """The entry of a job whose command ended with exit status `code` (recorded at once unless not `recording`),
+    or None (its log's end printed) where it failed."""
+    if code != 0:
+        with open(os.path.join(job.run_dir, "stdout.log")) as log:
+            print(f"FAILED {job.name} (exit {code}):\n{log.read()[-3000:]}", flush=True)
+        return None
+    finished = dict(rest_py=read_json(os.path.join(job.run_dir, STARTED))["rest_py"], seconds=seconds,
+                    **({"resumed": True} if resumed else {}))
+    with open(os.path.join(job.run_dir, FINISHED), "w") as f:
+        json.dump(finished, f)
+    entry = study.entry(job, finished)
+    if recording:
+        record(study, job, entry)
+    return entry
+
+
+def start(job, resume):
+    """start_or_resume for a job, with this Python; None, and the job named as failed, where its folder is held."""
+    command = start_or_resume([sys.executable, *job.command], job.run_dir, resume)
+    if command is None:
+        print(f"FAILED {job.name}: {job.run_dir} is in use by another process; left as it is", flush=True)
+    return command
+
+
+def train(study, job, resume, recording=True):
+    """Train one job in a child process (one torch thread), its output added to its stdout.log: its entry (recorded
+    unless not `recording`) or None."""
+    started, command = time.time(), start(job, resume)
+    if command is None:
+        return None
+    with open(os.path.join(job.run_dir, "stdout.log"), "a") as log:
+        code = subprocess.run(command, stdout=log, stderr=subprocess.STDOUT,
+                              env={**os.environ, "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}).returncode
+    return ended(study, job, code, time.time() - started, "--resume" in command, recording)
+
+
+def status_line(study, job, entry, took):
+    return f"{job.name}: {'failed' if entry is None else study.status(entry)} ({took})\n"  # one write per line
+
+
+# ----------------------------------------------------------------------------- the jobs
+def reusable_entries(study, jobs, options):
+    """Per job, with --skip-existing, its recorded entry or its finished run folder's entry (then recorded) where
+    this code trained it; else None. Says in one line how many recorded runs are of another rest.py."""
+    found, stale = [], 0
+    saved = saved_entries(study) if options.skip_existing else []
+    for job in jobs:
+        entry = next((e for e in saved if is_run(e, job) and study.reusable(job, e)), None)
+        if entry is not None and not trained_by_this_code(entry.get("rest_py")):
+            entry, stale = None, stale + 1
+        finished = finished_folder(job) if entry is None and options.skip_existing else None
+        if finished is not None:
+            entry = study.entry(job, finished)
+            record(study, job, entry)
+        found.append(entry)
+    if stale:
+        print(f"{study.name}: {stale} recorded runs are of another rest.py; training them again", flush=True)
+    return found
+
+
+def run(study, jobs, options):
+    """Train or reuse every job, each job's status line printed as it ends. Returns the finished jobs' entries, in
+    the jobs' order, each marked `reused` or not, and the failed jobs' specs."""
+    read_results(study.results, f"{study.name}.py")  # a file that is not one stops the study before anything trains
+    found = reusable_entries(study, jobs, options)
+    for job, entry in zip(jobs, found):
+        if entry is not None:
+            print(status_line(study, job, entry, "reused"), end="", flush=True)
+    fresh = [job for job, entry in zip(jobs, found) if entry is None]
+    if options.ray_address is None:
+        def one(job):
+            started = time.time()
+            entry = train(study, job, options.skip_existing)
+            print(status_line(study, job, entry, f"{time.time() - started:.0f}s"), end="", flush=True)
+            return entry
+        with ThreadPoolExecutor(options.workers) as pool:
+            trained = dict(zip(map(id, fresh), pool.map(one, fresh)))
+    else:
+        trained = on_ray(study, fresh, options)
+    results = [(entry, True) if entry is not None else (trained[id(job)], False) for job, entry in zip(jobs, found)]
+    return ([dict(entry, reused=reused) for entry, reused in results if entry is not None],
+            [job.spec for job, (entry, _) in zip(jobs, results) if entry is None])
+
+
+def on_ray(study, jobs, options):
+    """--ray-address: every job a Ray task (studies/plumbing/cluster.py), started afresh, its files written back into
+    its run folder; a run Ray lost is named and None."""
+    from studies.plumbing import cluster
+    commands = {id(job): start(job, False) for job in jobs}
+    sent = [job for job in jobs if commands[id(job)] is not None]
+    trained = {id(job): None for job in jobs}
+    runs = [(job.run_dir, commands[id(job)]) for job in sent]
+    for index, code, node, seconds in cluster.run_on_ray(runs, options.ray_address, options.ray_node_ip,
+                                                         options.ray_cpus_per_run):
+        job = sent[index]
+        if code is None:
+            print(f"LOST {job.name} on the Ray cluster: {node}", flush=True)
+        trained[id(job)] = entry = None if code is None else ended(study, job, code, seconds)
+        took = f"{seconds:.0f}s" if code is None else f"{seconds:.0f}s on {node}"
+        print(status_line(study, job, entry, took), end="", flush=True)
+    return trained
+
+
+def where(options):
+    """Where the runs go, for a study's first and last lines."""
+    return f"on the Ray cluster at {options.ray_address}" if options.ray_address else f"{options.workers} at a time"
+
+
+def exit_if_failed(failed):
+    """A study's last line where runs failed: their specs, and exit status 1."""
+    if failed:
+        print(f"{len(failed)} runs failed: {failed}", file=sys.stderr)
+        sys.exit(1)

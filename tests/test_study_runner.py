@@ -1,0 +1,210 @@
+"""Tests of studies/plumbing/runner.py, what every study shares: one study at a time per results file, a bad results
+file refused before anything trains, a run recorded once and never also listed as failed, run folders another
+process holds left alone, and reuse of a recorded run only by the rest.py that trained it (or one declared
+equivalent)."""
+
+import fcntl
+import importlib.util
+import json
+import os
+import shutil
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+import torch
+
+from cli import refused
+from studies.plumbing import runner
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def load(name):
+    spec = importlib.util.spec_from_file_location(name, ROOT / "studies" / f"{name}.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+navigation = load("navigation")
+
+
+def fake_rest(launched, code=0):
+    """A stand-in for rest.py's process: records the command and, exiting 0, leaves a finished maze run whose SC
+    is 0.5."""
+    def run(command, env, **kwargs):
+        launched.append(command)
+        if code:
+            return subprocess.CompletedProcess(command, code)
+        directory = Path("runs", command[command.index("--run-name") + 1])
+        steps = int(command[command.index("--total-timesteps") + 1])
+        result = dict(env_steps=steps, state_coverage=0.5, mutual_information=1.0,
+                      state_coverage_repeats=[0.5] * 3, mutual_information_repeats=[1.0] * 3)
+        (directory / "eval.json").write_text(json.dumps(result))
+        (directory / "eval_history.jsonl").write_text(json.dumps(result) + "\n")
+        torch.save(dict(progress=dict(elapsed=1.0)), directory / "checkpoint.pt")
+        return subprocess.CompletedProcess(command, 0)
+    return run
+
+
+def tiny(**changes):
+    return navigation.Args(**{**dict(mazes=("DoorMaze",), algos=("rest",), seeds=(1,), total_timesteps=38400,
+                                     workers=1), **changes})
+
+
+def test_two_studies_on_one_results_file_record_every_finished_run_once_and_keep_every_log(tmp_path):
+    """A second study on the same results file, started while the first trains, waits for it (one line says so)
+    instead of emptying the first one's run folders; with --skip-existing it then reuses the first one's runs: every
+    run is recorded once and every run folder keeps the one log of its one training."""
+    study = [sys.executable, str(ROOT / "studies" / "navigation.py"), "--name", "X", "--mazes", "DoorMaze", "--algos",
+             "rest", "diayn", "--seeds", "1", "--total-timesteps", "38400", "--skip-existing"]
+    first = subprocess.Popen(study, cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    time.sleep(3)
+    second = subprocess.run(study, cwd=tmp_path, capture_output=True, text=True, timeout=900)
+    out, err = first.communicate(timeout=900)
+    assert first.returncode == 0 and second.returncode == 0, out + err + second.stdout + second.stderr
+    assert "results/X.json is being written by another study" in second.stdout
+    assert second.stdout.count("(reused)") == 2 and "FAILED" not in second.stdout
+    report = json.loads((tmp_path / "results" / "X.json").read_text())
+    assert sorted((r["algo"], r["seed"]) for r in report["runs"]) == [("diayn", 1), ("rest", 1)]
+    assert report["failed"] == []
+    for algo in ("rest", "diayn"):
+        log = (tmp_path / navigation.run_dir("DoorMaze", algo, 1, "X") / "stdout.log").read_text()
+        assert log.count("\neval {") + log.startswith("eval {") == 1, log[-2000:]
+
+
+@pytest.mark.parametrize("name", ["navigation", "sensitivity", "locomotion", "halfcheetah", "ppo_check",
+                                  "downstream"])
+@pytest.mark.parametrize("skip_existing", [False, True])
+def test_a_results_file_that_is_not_one_stops_the_study_before_anything_trains(tmp_path, monkeypatch, capsys, name,
+                                                                             skip_existing):
+    """A truncated results file: one line naming it and exit status 2, with or without --skip-existing, before any
+    run starts."""
+    module = load(name)
+    path = {"locomotion": "locomotion.json", "halfcheetah": "halfcheetah.json", "ppo_check": "ppo_check.json",
+            "sensitivity": "sensitivity.json", "navigation": "navigation.json",
+            "downstream": "downstream_DoorMaze.json"}[name]
+    monkeypatch.chdir(tmp_path)
+    os.makedirs("results")
+    Path("results", path).write_text('{"runs": [{"maze": "DoorMaze", "al')
+    monkeypatch.setattr(subprocess, "run", lambda *a, **k: pytest.fail(f"{name} started a run"))
+    if name == "downstream":
+        monkeypatch.setattr(module, "run_method", lambda *a, **k: pytest.fail("downstream trained a method"))
+        args = module.Args(mazes=("DoorMaze",), skip_existing=skip_existing)
+    elif name in ("navigation", "sensitivity"):
+        args = module.Args(mazes=("DoorMaze",), seeds=(1,), skip_existing=skip_existing)
+    else:
+        args = module.Args(seeds=(1,), skip_existing=skip_existing)
+    line = refused(capsys, module.main, args)
+    assert f"results/{path} is not a results file" in line and "nothing was trained" in line
+
+
+def test_a_run_recorded_by_a_study_killed_before_its_end_is_not_also_listed_as_failed(tmp_path, monkeypatch):
+    """A run that failed in one study and then finished in a study killed before its end (which writes the failed
+    runs anew) is in the results file's runs and not among its failed runs."""
+    monkeypatch.chdir(tmp_path)
+    launched = []
+    monkeypatch.setattr(subprocess, "run", fake_rest(launched, code=1))
+    with pytest.raises(SystemExit):
+        navigation.main(tiny())
+    report = json.loads(Path("results", "navigation.json").read_text())
+    assert report["failed"] == [dict(maze="DoorMaze", algo="rest", seed=1)] and report["runs"] == []
+    monkeypatch.setattr(subprocess, "run", fake_rest(launched))
+
+    def killed(*args):
+        raise KeyboardInterrupt
+    monkeypatch.setattr(navigation, "plot_metrics", killed)  # the study's end, after its runs
+    with pytest.raises(KeyboardInterrupt):
+        navigation.main(tiny(skip_existing=True))
+    report = json.loads(Path("results", "navigation.json").read_text())
+    assert [(r["algo"], r["seed"]) for r in report["runs"]] == [("rest", 1)] and report["failed"] == []
+
+
+def test_a_run_folder_another_process_holds_is_never_emptied(tmp_path, monkeypatch, capsys):
+    """rest.py locks its run folder while it runs: a study that would start that run afresh leaves the folder as it
+    is and names the job as failed."""
+    monkeypatch.chdir(tmp_path)
+    launched = []
+    monkeypatch.setattr(subprocess, "run", fake_rest(launched))
+    job = navigation.job("DoorMaze", "rest", 1, tiny())
+    os.makedirs(job.run_dir)
+    Path(job.run_dir, "stdout.log").write_text("another process's training\n")
+    folder = os.open(job.run_dir, os.O_RDONLY)
+    try:
+        fcntl.flock(folder, fcntl.LOCK_EX | fcntl.LOCK_NB)  # as rest.py's open_run_folder holds it
+        assert runner.start_or_resume([sys.executable, *job.command], job.run_dir, False) is None
+        with pytest.raises(SystemExit) as exit_status:
+            navigation.main(tiny())
+    finally:
+        os.close(folder)
+    assert exit_status.value.code == 1 and launched == []
+    assert f"FAILED DoorMaze rest seed 1: {job.run_dir} is in use by another process" in capsys.readouterr().out
+    assert os.listdir(job.run_dir) == ["stdout.log"]
+    assert Path(job.run_dir, "stdout.log").read_text() == "another process's training\n"
+
+
+def test_equivalence_links_lead_from_an_older_rest_py_to_this_one(tmp_path, monkeypatch):
+    """benchmarks/equivalent.json: an entry of blob B is of this code when following from -> to links from B
+    reaches the current rest.py's blob; a missing file declares nothing."""
+    current = runner.rest_version()
+    monkeypatch.setattr(runner, "EQUIVALENT", tmp_path / "equivalent.json")
+    assert runner.trained_by_this_code(current) and not runner.trained_by_this_code("a" * 40)
+    a, b, c, d = (letter * 40 for letter in "abcd")
+    links = [(a, b), (b, current), (c, d), (d, c)]
+    (tmp_path / "equivalent.json").write_text(json.dumps(dict(equivalent=[
+        {"from": old, "to": new, "command": "python benchmarks/equivalence.py", "output": "0"} for old, new in links])))
+    assert runner.trained_by_this_code("a" * 40) and runner.trained_by_this_code("b" * 40)
+    assert not runner.trained_by_this_code("c" * 40)  # a cycle that never reaches this code ends
+
+
+def test_an_edited_rest_py_is_not_served_the_numbers_of_the_rest_py_that_recorded_them(tmp_path, monkeypatch):
+    """--skip-existing reuses a recorded run only for the rest.py that trained it: the repository's own study returns
+    the recorded number; a copy of the project whose rest.py has another default trains the run again, says so in
+    one line, and records its own number and blob; declared equivalent in benchmarks/equivalent.json, the copy
+    reuses the recorded run."""
+    project = tmp_path / "project"
+    (project / "studies").mkdir(parents=True)
+    for path in ROOT.glob("*.py"):
+        shutil.copy(path, project)
+    shutil.copytree(ROOT / "studies", project / "studies", dirs_exist_ok=True,
+                    ignore=shutil.ignore_patterns("__pycache__"))
+    source = (project / "rest.py").read_text()
+    edited = source.replace("alpha=1.0,  # ours: errors", "alpha=0.5,  # ours: errors")
+    assert edited != source
+    (project / "rest.py").write_text(edited)
+    work = tmp_path / "work"
+    os.makedirs(work / "results")
+    monkeypatch.chdir(work)
+    history = [dict(env_steps=38400, state_coverage_repeats=[0.123] * 3, mutual_information_repeats=[1.0] * 3)]
+    entry = dict(maze="DoorMaze", algo="rest", seed=1, total_timesteps=38400, run_dir="gone",
+                 rest_py=runner.rest_version(), env_steps=38400, train_seconds=1.0, state_coverage=0.123,
+                 mutual_information=1.0, state_coverage_repeats=[0.123] * 3, mutual_information_repeats=[1.0] * 3,
+                 history=history)
+    Path("results", "navigation.json").write_text(json.dumps(dict(total_timesteps=38400, runs=[entry])))
+
+    launched = []
+    monkeypatch.setattr(subprocess, "run", fake_rest(launched))
+    args = tiny(skip_existing=True)
+    [reused], _ = runner.run(navigation.study(args), [navigation.job("DoorMaze", "rest", 1, args)], args)
+    assert (reused["state_coverage"], reused["reused"], launched) == (0.123, True, [])
+    monkeypatch.undo()
+    monkeypatch.chdir(work)
+
+    study = [sys.executable, str(project / "studies" / "navigation.py"), "--mazes", "DoorMaze", "--algos", "rest",
+             "--seeds", "1", "--total-timesteps", "38400", "--skip-existing"]
+    (project / "benchmarks").mkdir(exist_ok=True)
+    (project / "benchmarks" / "equivalent.json").write_text(json.dumps(dict(equivalent=[dict(
+        {"from": runner.rest_version(), "to": runner.rest_version(project / "rest.py")}, command="", output="")])))
+    declared = subprocess.run(study, capture_output=True, text=True, timeout=600)
+    assert declared.returncode == 0 and "DoorMaze rest seed 1: SC 0.12 MI 1.00 (reused)" in declared.stdout, \
+        declared.stdout + declared.stderr
+    (project / "benchmarks" / "equivalent.json").unlink()
+    again = subprocess.run(study, capture_output=True, text=True, timeout=600)
+    assert again.returncode == 0, again.stdout + again.stderr
+    assert "navigation: 1 recorded runs are of another rest.py; training them again" in again.stdout
+    assert "(reused)" not in again.stdout
+    [run] = json.loads(Path("results", "navigation.json").read_text())["runs"]
+    assert run["state_coverage_repeats"] != [0.123] * 3 and run["rest_py"] == runner.rest_version(project / "rest.py")
