@@ -2,7 +2,7 @@
 via Recurrent Skill Training" (NeurIPS 2022), with the parallel baselines DIAYN and DADS (and their -i variants).
 
     python rest.py --env-id DoorMaze-v0                      # ReST on the paper's 2D navigation
-    python rest.py --env-id DoorMaze-v0 --algo diayn         # DIAYN (--skill-nets independent: DIAYN-i)
+    python rest.py --env-id DoorMaze-v0 --algo diayn         # DIAYN (diayn-i: one network per skill)
     python rest.py --env-id Hopper-v4                        # MuJoCo locomotion (also Ant-v5, Walker2d-v4, ...)
     python rest.py --env-id Hopper-v4 --algo ppo --init-from runs/<run> --init-skill 3  # PPO from a skill
     python rest.py --env-id GridWorld2x2-v0 --num-skills 2   # the 2x2 world of Section 3
@@ -10,8 +10,8 @@ via Recurrent Skill Training" (NeurIPS 2022), with the parallel baselines DIAYN 
     python rest.py --resume runs/<run>                       # continue a killed run
 
 Sections: arguments, environments, networks (skill policy, RND pair, baseline models), intrinsic rewards
-(Eq. 7 for ReST, Eq. 3 for DIAYN, Eq. 4 for DADS), PPO with GAE, the training schedules (Algorithm 1),
-evaluation, checkpoints, main. Run folders and the checks of the command line's values live in runs.py.
+(Eq. 7 for ReST, Eq. 3 for DIAYN, Eq. 4 for DADS), the algorithms (ALGORITHMS: one row each), PPO with GAE, the
+training schedules (Algorithm 1), evaluation, checkpoints, main. Run folders and the checks of the command line's values live in runs.py.
 """
 
 import copy
