@@ -11,7 +11,8 @@ via Recurrent Skill Training" (NeurIPS 2022), with the parallel baselines DIAYN 
 
 Sections: arguments, environments, networks (skill policy, RND pair, baseline models), intrinsic rewards
 (Eq. 7 for ReST, Eq. 3 for DIAYN, Eq. 4 for DADS), the algorithms (ALGORITHMS: one row each), PPO with GAE, the
-training schedules (Algorithm 1), evaluation, checkpoints, main. Run folders and the checks of the command line's values live in runs.py.
+training schedules (Algorithm 1), evaluation, checkpoints, main. Run folders, checkpoint files and the checks of the
+command line's values live in runs.py.
 """
 
 import copy
