@@ -46,6 +46,18 @@ def describe():
     return f"{platform.machine()}, torch kernels {torch.backends.cpu.get_cpu_capability()}, not AVX2"
 
 
+def settle():
+    """A run's start: one torch thread whatever the process was started with (a thread count changes sums), and a
+    note on stderr where the paths are not the fixed ones."""
+    import sys
+    import torch
+    if not NATIVE:
+        torch.set_num_threads(1)
+    if not portable() or NATIVE:
+        print(f"note: this run's numerical code paths are not the fixed AVX2 ones ({describe()}): the same seed may "
+              "give other numbers on another CPU", file=sys.stderr)
+
+
 def portable():
     """Whether the fixed paths are the ones every AVX2 x86-64 CPU runs: this CPU has AVX2 and the settings took."""
     import torch

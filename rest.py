@@ -104,6 +104,11 @@ class Args:
     rnd_error: Literal["sum", "mean"] = "sum"  # sum: the paper's ||f^(s) - f(s)||^2; mean: the authors' mean
     rnd_output_dim: int = 16  # k, the dimension of the RND target's output
     rnd_frequency: Optional[float] = None  # scale of the RND target's input weights: high keeps it hard to distil
+    rnd_target: Literal["features", "authors"] = "features"
+    """features: the target sin(W s + b) -> linear, W ~ N(0, frequency^2), and a ReLU predictor (ours, detail 4);
+    authors: target and predictor both two-layer tanh MLPs with PyTorch's initialisation, as in the authors' code
+    (their whole RND: --model-hidden 512 --rnd-output-dim 5 --rnd-error mean --model-learning-rate 0.01
+    --model-steps 80)"""
     model_hidden: int = 64  # width of the learned reward models (RND predictor, DIAYN discriminator, DADS dynamics)
     model_learning_rate: Optional[float] = None  # Adam learning rate of the learned reward models
     model_steps: Optional[int] = None  # full-batch steps per fit of the reward model on the latest rollout (Eq. 5)
@@ -254,9 +259,9 @@ def layer_init(layer, std=np.sqrt(2), bias_const=0.0):
     return layer
 
 
-def mlp(inputs, hidden, outputs):
-    """The learned reward models' network: two ReLU hidden layers."""
-    return nn.Sequential(nn.Linear(inputs, hidden), nn.ReLU(), nn.Linear(hidden, hidden), nn.ReLU(),
+def mlp(inputs, hidden, outputs, activation=nn.ReLU):
+    """The learned reward models' network: two hidden layers (ReLU; the authors' RND: tanh)."""
+    return nn.Sequential(nn.Linear(inputs, hidden), activation(), nn.Linear(hidden, hidden), activation(),
                          nn.Linear(hidden, outputs))
 
 
@@ -324,23 +329,28 @@ def log_prob_entropy(params, action, discrete):
 
 
 class RNDPair(nn.Module):
-    """A pair of RND networks (Section 3.2): a fixed random target f and a trained predictor f^. The target is a
+    """A pair of RND networks (Section 3.2): a fixed random target f and a trained predictor f^. Our target is a
     random-feature network s -> sin(W s + b) -> linear, W scaled by `frequency`: a smooth target (low frequency)
-    is distilled everywhere after a few updates on any data, and its error stops telling unvisited states."""
+    is distilled everywhere after a few updates on any data, and its error stops telling unvisited states. The
+    authors' code's pair (target "authors"): two tanh MLPs of the same shape."""
 
-    def __init__(self, obs_dim, hidden, output_dim, frequency, error):
+    def __init__(self, obs_dim, hidden, output_dim, frequency, error, target="features"):
         super().__init__()
         self.obs_rms, self.error_kind = RunningMeanStd(obs_dim), error
-        self.target_in = nn.Linear(obs_dim, hidden)
-        nn.init.normal_(self.target_in.weight, std=frequency)
-        nn.init.uniform_(self.target_in.bias, -math.pi, math.pi)
-        self.target_out = nn.Linear(hidden, output_dim)
-        for p in (*self.target_in.parameters(), *self.target_out.parameters()):
-            p.requires_grad_(False)
-        self.predictor, self.fit_inputs = mlp(obs_dim, hidden, output_dim), None
+        if target == "features":
+            self.target_in = nn.Linear(obs_dim, hidden)
+            nn.init.normal_(self.target_in.weight, std=frequency)
+            nn.init.uniform_(self.target_in.bias, -math.pi, math.pi)
+            self.target_out = nn.Linear(hidden, output_dim)
+            self.predictor = mlp(obs_dim, hidden, output_dim)
+        else:
+            self.target_mlp, self.predictor = (mlp(obs_dim, hidden, output_dim, nn.Tanh) for _ in range(2))
+        for name, p in self.named_parameters():
+            p.requires_grad_(name.startswith("predictor"))  # the target stays fixed
+        self.fit_inputs = None
 
     def target(self, x):
-        return self.target_out(torch.sin(self.target_in(x)))
+        return self.target_mlp(x) if hasattr(self, "target_mlp") else self.target_out(torch.sin(self.target_in(x)))
 
     def squared_error(self, x, target):
         squared = (self.predictor(x) - target) ** 2
@@ -483,7 +493,8 @@ class SkillRNDs(RewardModel):
     is Eq. 7 over the OTHER skills' RND errors, and each predictor fits only the states its own skill visited."""
 
     def __init__(self, args, obs_dim, device):
-        rnd = RNDPair(obs_dim, args.model_hidden, args.rnd_output_dim, args.rnd_frequency, args.rnd_error)
+        rnd = RNDPair(obs_dim, args.model_hidden, args.rnd_output_dim, args.rnd_frequency, args.rnd_error,
+                      args.rnd_target)
         super().__init__(args, [copy.deepcopy(rnd).to(device) for _ in range(args.num_skills)])
 
     def reward(self, obs, next_obs, z, env_reward):
@@ -1092,11 +1103,7 @@ def main(args, given=None):
         device = torch.device("cuda" if args.cuda and torch.cuda.is_available() else "cpu")
         if args.cuda and device.type != "cuda":
             print("warning: --cuda given but CUDA is not available; running on the CPU", file=sys.stderr)
-        if not code_paths.NATIVE:
-            torch.set_num_threads(1)  # whatever the process was started with: a thread count changes sums
-        if not code_paths.portable() or code_paths.NATIVE:
-            print(f"note: this run's numerical code paths are not the fixed AVX2 ones ({code_paths.describe()}): "
-                  "the same seed may give other numbers on another CPU", file=sys.stderr)
+        code_paths.settle()  # one torch thread; a note where the code paths are not the fixed ones
         random.seed(args.seed)
         np.random.seed(args.seed)
         torch.manual_seed(args.seed)

@@ -141,15 +141,12 @@ def write_checkpoint(run_dir, args, modules, optimizers, progress):
 
 def training_seconds(run_dir):
     """Seconds of training of the run in run_dir, resumes included, as its checkpoint counts them."""
-    with open(os.path.join(run_dir, "checkpoint.pt"), "rb") as f:
-        return torch.load(f, map_location="cpu", weights_only=True)["progress"]["elapsed"]
+    return read_checkpoint(run_dir)["progress"]["elapsed"]
 
 
 def copy_for_evaluation(run_dir, target):
     """target/: run_dir's checkpoint without its optimiser states (all --eval and the notebooks need) and eval.json."""
-    with open(os.path.join(run_dir, "checkpoint.pt"), "rb") as f:
-        payload = torch.load(f, map_location="cpu", weights_only=True)
-    payload["optimizers"] = []
+    payload = dict(read_checkpoint(run_dir), optimizers=[])
     os.makedirs(target, exist_ok=True)
     write_atomically(os.path.join(target, "checkpoint.pt"), lambda f: torch.save(payload, f))
     shutil.copy(os.path.join(run_dir, "eval.json"), os.path.join(target, "eval.json"))
@@ -269,14 +266,23 @@ def saved_run(args, given, progress):
     return args, payload, overrides
 
 
-def load_checkpoint(run_dir, make_args, progress):
-    """(the run's Args, the checkpoint's contents); one line naming the problem if it cannot be read."""
+def read_checkpoint(run_dir):
+    """The contents of run_dir's checkpoint.pt, read as tensors and plain data only (the one reader of checkpoint
+    files: loading one never runs code from it); one line naming the problem if it cannot be read."""
     path = os.path.join(run_dir, "checkpoint.pt")
     if not os.path.isfile(path):
         fail(f"no checkpoint at {path!r}" + (" (the run ended before its first checkpoint: start it again "
                                              "with --overwrite)" if os.path.isdir(run_dir) else ""))
     try:
-        payload = torch.load(path, map_location="cpu", weights_only=True)  # tensors and plain data, nothing else
+        return torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as error:  # not a torch file, or one holding objects other than tensors and plain data
+        fail(f"{path!r} is not a rest.py checkpoint this version can read ({type(error).__name__})")
+
+
+def load_checkpoint(run_dir, make_args, progress):
+    """(the run's Args, the checkpoint's contents); one line naming the problem if it cannot be read."""
+    payload, path = read_checkpoint(run_dir), os.path.join(run_dir, "checkpoint.pt")
+    try:
         args = make_args(**payload["args"])
         missing = [key for key in ("modules", "optimizers", "progress", "rng") if key not in payload]
         missing += [f"{part}.{key}" for part, keys in (("progress", progress), ("rng", ("torch", "numpy", "python")))

@@ -9,6 +9,7 @@ import sys
 import numpy as np
 import pytest
 import torch
+import torch.nn as nn
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -638,3 +639,55 @@ def test_parallel_schedules_initial_rnd_phase_keeps_each_skill_for_its_whole_rol
     rest.main(small_args(tmp_path, env_id="Hopper-v4", algo="rest-parallel", num_envs=2, num_steps=64,
                          total_timesteps=2 * 64 * 5, eval_every_rounds=1000))
     assert skills_seen == [[0], [1], [2]]
+
+
+def test_the_authors_rnd_pair_is_two_tanh_mlps_whose_target_stays_fixed():
+    """--rnd-target authors: target and predictor are two tanh MLPs of the same shape (the authors' code, hidden 512,
+    5 outputs), independently initialised; a fit changes the predictor only and lowers the error on what it saw."""
+    torch.manual_seed(0)
+    rnd = rest.RNDPair(2, 512, 5, 3.0, "mean", target="authors")
+    for net in (rnd.target_mlp, rnd.predictor):
+        assert [type(m) for m in net] == [nn.Linear, nn.Tanh, nn.Linear, nn.Tanh, nn.Linear]
+        assert [tuple(m.weight.shape) for m in net[::2]] == [(512, 2), (512, 512), (5, 512)]
+    assert not torch.equal(rnd.target_mlp[0].weight, rnd.predictor[0].weight)
+    assert not hasattr(rnd, "target_in")
+    target_before = {k: v.clone() for k, v in rnd.target_mlp.state_dict().items()}
+    args = rest.resolve_args(rest.Args(model_learning_rate=1e-2, model_steps=80))
+    model = rest.RewardModel(args, [rnd])
+    obs = torch.rand(64, 2) * 0.3
+    before = rnd.rnd_error(obs).mean().item()
+    model.fit(obs, obs, torch.zeros(64, dtype=torch.long), torch.zeros(1, 64, dtype=torch.bool))
+    with torch.no_grad():
+        after = rnd.rnd_error(obs).mean().item()
+    assert after < before / 10
+    assert all(torch.equal(v, target_before[k]) for k, v in rnd.target_mlp.state_dict().items())
+    x = rnd.obs_rms.normalize(obs, clip=5.0)
+    with torch.no_grad():
+        assert torch.allclose(rnd.rnd_error(obs), ((rnd.predictor(x) - rnd.target_mlp(x)) ** 2).mean(-1))
+
+
+def test_a_rest_run_with_the_authors_rnd_trains_resumes_and_evaluates_alike(tmp_path, monkeypatch):
+    """The authors' RND is a setting of the one ReST: its run checkpoints with its own networks, --resume ends where
+    the whole run ends and --eval of its checkpoint gives its eval.json again; the default target is another run."""
+    flags = dict(rnd_target="authors", model_hidden=32, rnd_output_dim=5, rnd_error="mean")
+    whole = small_args(tmp_path, run_name="whole", **flags)
+    expected = rest.main(whole)
+    original_save, saves = rest.save_checkpoint, []
+
+    def save_then_die(*a, **k):
+        original_save(*a, **k)
+        saves.append(1)
+        if len(saves) == 4:
+            raise KeyboardInterrupt
+
+    monkeypatch.setattr(rest, "save_checkpoint", save_then_die)
+    killed = small_args(tmp_path, run_name="killed", **flags)
+    with pytest.raises(KeyboardInterrupt):
+        rest.main(killed)
+    monkeypatch.setattr(rest, "save_checkpoint", original_save)
+    assert rest.main(rest.Args(resume=run_dir(killed))) == expected
+    assert rest.main(rest.Args(eval=run_dir(whole)))["state_coverage_repeats"] == expected["state_coverage_repeats"]
+    args, training, _ = rest.load_run(run_dir(whole))
+    assert args.rnd_target == "authors" and hasattr(training.reward_model.networks[0], "target_mlp")
+    ours = rest.main(small_args(tmp_path, run_name="ours", **{**flags, "rnd_target": "features"}))
+    assert ours["mutual_information_repeats"] != expected["mutual_information_repeats"]
