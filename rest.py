@@ -29,9 +29,6 @@ from collections import namedtuple
 from dataclasses import dataclass, field
 from typing import Annotated, Literal, Optional
 
-if sys.platform.startswith("linux") and not os.environ.get("DISPLAY"):
-    os.environ.setdefault("MUJOCO_GL", "egl")  # headless MuJoCo rendering for --capture-video (or osmesa)
-
 import code_paths  # before numpy and torch: their kernels fixed, so a seed trains alike on every AVX2 CPU
 import gymnasium as gym
 import numpy as np
@@ -39,11 +36,11 @@ import torch
 import torch.nn as nn
 import torch.nn.functional as F
 import tyro
-from matplotlib.figure import Figure  # a bare Figure: it never changes the backend of a notebook
 from torch.distributions import Categorical, Normal
 
 import gridworld  # noqa: F401  (registers GridWorld2x2-v0 and GridWorld-v0)
 import mazes  # registers DoorMaze-v0, CenterMaze-v0, 4RoomMaze-v0, 9RoomMaze-v0
+import robots  # the MuJoCo robots' metrics, figure and videos
 from runs import (check_finite, check_init_from, check_values, fail, load_checkpoint, open_run_folder, parse,
                   restore_checkpoint, run_folder, saved_run, typed_flags, unset, write_atomically, write_checkpoint,
                   write_evaluation)
@@ -968,24 +965,10 @@ def evaluate(args, training, views, run_dir, writer=None, overrides=None):
                          lambda f: ax.figure.savefig(f, format="png", dpi=150, bbox_inches="tight"))
     else:
         trajectories, returns = rollout_skills(args, training, views, 3, generator)
-        x = [[r[:, 0] for r in t] for t in trajectories]  # the model view keeps the position first: x (then y)
-        final_x = [float(np.mean([r[-1] for r in xs])) for xs in x]
-        result.update(max_abs_x=[float(max(np.abs(r).max() for r in xs)) for xs in x], final_x=final_x,
-                      episodic_return=[float(np.mean(r)) for r in returns],
-                      # far-reaching, counted as in LSD and METRA: distinct 1 m cells visited by all rollouts
-                      x_coverage=len({int(c) for xs in x for r in xs for c in np.floor(r)}),
-                      forward=sum(f > 0.5 for f in final_x), backward=sum(f < -0.5 for f in final_x),
-                      in_place=sum(abs(f) <= 0.5 for f in final_x))
-        planar = views.positions == 1  # Figure 6: x against time; a robot with x and y (Ant): y against x
-        if not planar:
-            result["xy_coverage"] = len({tuple(c) for t in trajectories for r in t
-                                         for c in np.floor(r[:, :2]).astype(int).tolist()})
-        ax = Figure(figsize=(6, 4)).subplots()
-        for i, rollouts in enumerate(trajectories):  # one colour per skill
-            for r in rollouts:
-                ax.plot(*((r[:, 0],) if planar else r[:, :2].T), color=f"C{i % 10}", lw=1)
-        ax.set(xlabel="time step" if planar else "x position", ylabel="x position" if planar else "y position")
-        ax.set_title(f"{row.label} on {args.env_id}: x coverage {result['x_coverage']} cells")
+        planar = views.positions == 1  # the model view keeps the position first: x (Ant: x and y)
+        result.update(robots.metrics(trajectories, returns, planar))
+        ax = robots.plot_positions(trajectories, planar, f"{row.label} on {args.env_id}: x coverage "
+                                                         f"{result['x_coverage']} cells")
         write_atomically(os.path.join(run_dir, "x_position.png"),
                          lambda f: ax.figure.savefig(f, format="png", dpi=100, bbox_inches="tight"))
         if args.capture_video:
@@ -1020,22 +1003,10 @@ def skill_episode(args, training, views, env, skill, generator, record):
 
 def record_videos(args, training, views, folder):
     """One episode of every skill, rendered off-screen, as videos/skill_<i>.mp4, with its own seeded generator."""
-    import imageio
     generator = torch.Generator().manual_seed(seed_of(args, "video actions"))
     env = gym.make(args.env_id, render_mode="rgb_array", **{POSITIONS: False})
-    os.makedirs(folder, exist_ok=True)
-
-    def frame(env):
-        try:
-            return env.render()
-        except Exception as error:  # no GL backend: say which setting to change, not GL's traceback
-            fail(f"--capture-video could not render {args.env_id} with MUJOCO_GL="
-                 f"{os.environ.get('MUJOCO_GL', '')!r} ({type(error).__name__}: {error}); "
-                 "use MUJOCO_GL=egl (libegl1) or MUJOCO_GL=osmesa (libosmesa6)")
-    for i in range(args.num_skills):
-        imageio.mimwrite(os.path.join(folder, f"skill_{i}.mp4"),
-                         skill_episode(args, training, views, env, i, generator, frame),
-                         fps=env.metadata["render_fps"], macro_block_size=1)
+    robots.write_videos(env, folder, [functools.partial(skill_episode, args, training, views, env, i, generator)
+                                      for i in range(args.num_skills)])
     env.close()
 
 
