@@ -2,7 +2,7 @@
 finished rest.py run (ReST, DIAYN, DADS, ...) against flat PPO and against the same controller over untrained skills,
 at one env-step budget, in the mazes.
 
-    python studies/downstream.py --runs rest=runs/navigation/9RoomMaze/rest/{seed} \
+    python studies/downstream.py --runs rest=runs/navigation/9RoomMaze/rest/{seed} \\
         diayn=runs/navigation/9RoomMaze/diayn/{seed}       # {seed}: controller seed s uses the run of seed s
     python studies/downstream.py --runs rest=runs/navigation/4RoomMaze/rest/1 --seeds 1 2 3 4 5
     python studies/downstream.py --mazes 9RoomMaze 4RoomMaze --navigation rest diayn diayn-i dads-i rest-parallel
@@ -36,25 +36,24 @@ Choices the task leaves open:
 8. Far goals lie two or more rooms from the start's room: |column| + |row| on the maze's grid of rooms (ROOMS), the
    doors a shortest path passes, since every wall between two neighbouring rooms has a door.
 
-Writes, in ./results: downstream_<maze>.json (each method x seed as soon as it finishes, then the aggregates: per
-method the mean and 95% bootstrap interval over seeds) and downstream_<maze>.png (held-out success against env steps).
+Each method x seed is one job of the runner (`studies/downstream.py --one-run ...` in its own process, in
+runs/downstream/<maze>/<method>/<seed>). Writes, in ./results: downstream_<maze>.json (each method x seed as soon as
+it finishes, then per method the mean and 95% bootstrap interval over seeds) and downstream_<maze>.png (held-out
+success against env steps).
 """
 
 import os
 import sys
 import time
 from dataclasses import dataclass
+from functools import partial
 from pathlib import Path
 from typing import Literal
 
-import matplotlib
-
-matplotlib.use("Agg")  # files only, no display
-import gymnasium as gym  # noqa: E402
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-import torch  # noqa: E402
-import tyro  # noqa: E402
+import gymnasium as gym
+import numpy as np
+import torch
+import tyro
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
@@ -62,6 +61,7 @@ import mazes  # noqa: E402
 import rest  # noqa: E402
 from studies import navigation  # noqa: E402
 from studies.plumbing import runner  # noqa: E402
+from studies.plumbing.figures import band, plt, save  # noqa: E402
 from studies.plumbing.stats import interval  # noqa: E402
 
 RADIUS = 0.05  # choice 1
@@ -69,10 +69,11 @@ HELD_OUT_GOALS, HELD_OUT_SEED = 100, 20221128  # choice 7: training goals come f
 ROOMS = {"DoorMaze": (2, 1), "4RoomMaze": (2, 2), "9RoomMaze": (3, 3)}  # rooms along x and y (choice 8)
 BASELINES = ("untrained", "flat")
 NavigationAlgo = navigation.AlgoName
+SETTINGS = ("total_timesteps", "k", "num_envs", "controller_steps", "flat_steps", "eval_every")  # a job's flags
 
 
 @dataclass
-class Args:
+class Args(runner.Options):
     runs: tuple[str, ...] = ()
     """skills to compare, as name=folder of a finished maze run (rest=runs/navigation/9RoomMaze/rest/1); {seed} in
     the folder is replaced by each seed; the maze is the run's --env-id"""
@@ -101,8 +102,9 @@ class Args:
     """evaluate on the held-out goals after the first iteration past every multiple of this many env steps"""
     output: str = "results/downstream_{maze}.json"
     """where the results go, per maze; the figure beside it as .png"""
-    skip_existing: bool = False
-    """reuse the output's entries of these same settings (a killed study goes on); otherwise start afresh"""
+    one_run: tuple[str, ...] = ()
+    """what each of the study's jobs runs: ENV_ID METHOD SKILLS RUN_DIR, the method (of --seeds' first seed) over the
+    skills of the run folder SKILLS ('' for none) trained into RUN_DIR/entry.json"""
 
 
 # ----------------------------------------------------------------------------- the goal task
@@ -300,11 +302,10 @@ def train_policy(args, agent, task, thresholds, evaluate):
 
 
 def run_method(method, folder, seed, env_id, maze, goals, args):
-    """Train one method for one seed and evaluate it on the held-out goals along the way: its JSON entry."""
+    """Train one method for one seed and evaluate it on the held-out goals along the way: what its entry measured."""
     started = time.time()
     torch.manual_seed(seed)  # the same entry whether the study ran through or was resumed
-    far = far_goals(maze, goals)
-    entry = dict(method=method, seed=seed, skills=folder, settings=settings_of(args, maze))
+    far, entry = far_goals(maze, goals), {}
     skills, action_space = None, mazes.action_space()
     if method != "flat":
         skill_args, training, views = untrained_skills(env_id, seed) if folder is None else load_skills(folder)
@@ -329,9 +330,7 @@ def run_method(method, folder, seed, env_id, maze, goals, args):
 # ----------------------------------------------------------------------------- the study
 def settings_of(args, maze):
     """What an entry's numbers depend on besides method and seed: --skip-existing reuses only equal ones."""
-    return dict(total_timesteps=args.total_timesteps, k=args.k, num_envs=args.num_envs,
-                controller_steps=args.controller_steps, flat_steps=args.flat_steps, eval_every=args.eval_every,
-                time_limit=maze.horizon, radius=RADIUS)
+    return dict(**{name: getattr(args, name) for name in SETTINGS}, time_limit=maze.horizon, radius=RADIUS)
 
 
 def sources_per_maze(args):
@@ -353,31 +352,49 @@ def sources_per_maze(args):
     return table
 
 
+def job(maze_name, maze, env_id, method, folder, seed, args):
+    """One method x seed: `studies/downstream.py --one-run` in its own process (its skills by their absolute path, as
+    a Ray node reads them); an entry is this run where its method, seed, skills folder and settings are."""
+    directory = os.path.join("runs", "downstream", maze_name, method, str(seed))
+    flags = [flag for name in SETTINGS for flag in ("--" + name.replace("_", "-"), str(getattr(args, name)))]
+    return runner.Job(f"{maze_name} {method} seed {seed}", dict(method=method, seed=seed),
+                      dict(method=method, seed=seed, skills=folder, settings=settings_of(args, maze)), directory,
+                      [str(ROOT / "studies" / "downstream.py"), "--one-run", env_id, method,
+                       "" if folder is None else os.path.abspath(folder), directory, "--seeds", str(seed), *flags])
+
+
+def entry_of(job, finished):
+    """A method x seed's entry: what ran, what its run measured (entry.json), the rest.py that trained it."""
+    return dict(job.key, **runner.read_json(os.path.join(job.run_dir, "entry.json")), rest_py=finished["rest_py"])
+
+
 def navigation_run(maze, algo, seed, args):
     """Train the navigation study's run of maze x algo x seed where its folder holds no finished run, as
     `studies/navigation.py --skip-existing` would, and record it in its results file unless that file has the run
     already (a fresh clone has the entries but not the folders): the entry recorded first stays, and a re-run's
-    differences are printed (the same seed on another CPU can round differently and train to other skills)."""
+    differences are printed (the same seed on another CPU can round differently and train to other skills).
+    Whether the run is there."""
     options = navigation.Args(total_timesteps=args.navigation_timesteps)
     study, job = navigation.study(options), navigation.job(maze, algo, seed, options)
     if runner.finished_folder(job) is not None:
-        return
+        return True
     with runner.holding(study.results):
         recorded = next((e for e in runner.saved_entries(study) if runner.is_run(e, job)), None)
         result = runner.train(study, job, resume=True, recording=recorded is None)
     if result is None:
-        sys.exit(f"downstream.py: the navigation run {job.run_dir} failed (its stdout.log)")
-    if recorded is not None and recorded["state_coverage_repeats"] != result["state_coverage_repeats"]:
+        print(f"downstream.py: the navigation run {job.run_dir} failed (its stdout.log)", flush=True)
+    elif recorded is not None and recorded["state_coverage_repeats"] != result["state_coverage_repeats"]:
         print(f"{maze} {algo} seed {seed}: trained again for its skills, SC {result['state_coverage']:.2f} MI "
               f"{result['mutual_information']:.2f}; results/navigation.json keeps the run recorded first, SC "
               f"{recorded['state_coverage']:.2f} MI {recorded['mutual_information']:.2f}", flush=True)
+    return result is not None
 
 
 def aggregate(entries):
     """Per method, over seeds (mean and 95% bootstrap interval): the final held-out success on all and on far goals,
     the zero-learning success, and the curve: per evaluation the mean env steps and the success's interval."""
     per_method = {}
-    for entry in sorted(entries.values(), key=lambda e: e["seed"]):
+    for entry in sorted(entries, key=lambda e: e["seed"]):
         per_method.setdefault(entry["method"], []).append(entry)
     table = {}
     for method, runs in per_method.items():
@@ -392,23 +409,34 @@ def aggregate(entries):
     return table
 
 
+def report_of(entries, previous, maze_name, maze, args, **extra):
+    """downstream_<maze>.json: the task, every entry by method/seed, and the aggregates of the entries of these
+    settings."""
+    goals, settings = held_out_goals(maze), settings_of(args, maze)
+    return dict(maze=maze_name, settings=settings, rooms=ROOMS.get(maze_name),
+                far_goals=int(far_goals(maze, goals).sum()), held_out_goals=goals.tolist(),
+                entries={f"{e['method']}/{e['seed']}": e for e in entries},
+                aggregates=aggregate([e for e in entries if e["settings"] == settings]), **extra)
+
+
+def status(entry):
+    return (f"success {entry['success']:.2f} after {entry['env_steps']} env steps"
+            + (f", any single skill {entry['any_skill_success']:.2f}" if entry["method"] != "flat" else ""))
+
+
 def plot_curves(maze, table, path):
     """Held-out success against env steps: per method the mean over seeds, shaded its 95% interval; dashed, the
     zero-learning success of the same skills."""
     fig, ax = plt.subplots(figsize=(6, 4), layout="constrained")
     for colour, (method, cell) in zip((f"C{i}" for i in range(10)), table.items()):
-        steps = np.array([p["env_steps"] for p in cell["curve"]]) / 1e3
-        points = [p["success"] for p in cell["curve"]]
-        ax.plot(steps, [p["mean"] for p in points], color=colour, label=method, lw=1.2)
-        ax.fill_between(steps, [p["ci95"][0] for p in points], [p["ci95"][1] for p in points], color=colour,
-                        alpha=0.2, lw=0)
+        band(ax, np.array([p["env_steps"] for p in cell["curve"]]) / 1e3, [p["success"] for p in cell["curve"]],
+             colour, method)
         if "any_skill_success" in cell:
             ax.axhline(cell["any_skill_success"]["mean"], color=colour, ls="--", lw=0.8)
     ax.set(xlabel="env steps (thousands)", ylabel=f"success on {HELD_OUT_GOALS} held-out goals", ylim=(0, 1),
            title=f"{maze}: goal reaching (dashed: any single skill, no learning)")
     ax.legend(fontsize=8)
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
+    save(fig, path)
 
 
 def main(args):
@@ -416,43 +444,36 @@ def main(args):
            args.total_timesteps) < 1 or not args.seeds:
         sys.exit("downstream.py: error: --k, --num-envs, --controller-steps, --flat-steps, --eval-every and "
                  "--total-timesteps must be positive, --seeds not empty")
-    torch.set_num_threads(1)  # small networks: one thread is the fastest (docs/speed.md)
+    if args.one_run:  # one job of the study, in its own process
+        torch.set_num_threads(1)  # small networks: one thread is the fastest (docs/speed.md)
+        env_id, method, folder, directory = args.one_run
+        maze = rest.maze_of(rest.resolve_args(rest.Args(env_id=env_id)))
+        entry = run_method(method, folder or None, args.seeds[0], env_id, maze, held_out_goals(maze), args)
+        runner.write_json(os.path.join(directory, "entry.json"), entry)
+        return
+    failed = []
     for maze_name, (maze, env_id, sources) in sources_per_maze(args).items():
-        path, goals = args.output.format(maze=maze_name), held_out_goals(maze)
-        with runner.holding(path):
-            run_maze(maze_name, maze, env_id, sources, path, goals, args)
-
-
-def run_maze(maze_name, maze, env_id, sources, path, goals, args):
-    """One maze's methods x seeds, each entry written to `path` as soon as it finishes, then the aggregates."""
-    settings, recorded = settings_of(args, maze), runner.read_results(path, "downstream.py").get("entries", {})
-    entries = {key: e for key, e in recorded.items() if e["settings"] == settings} if args.skip_existing else {}
-    report = dict(maze=maze_name, settings=settings, rooms=ROOMS.get(maze_name),
-                  far_goals=int(far_goals(maze, goals).sum()), held_out_goals=goals.tolist(),
-                  command=" ".join(["python", "studies/downstream.py", *sys.argv[1:]]), entries=entries)
-    for seed in args.seeds:  # seed after seed: a study stopped early has every method at its first seeds
-        for method in [*sources, *BASELINES]:
-            folder = sources[method].replace("{seed}", str(seed)) if method in sources else None
-            key = f"{method}/{seed}"
-            if key in entries and entries[key]["skills"] == folder:
-                print(f"{maze_name} {method} seed {seed}: reused", flush=True)
-                continue
-            if method in args.navigation and maze_name in args.mazes:
-                navigation_run(maze_name, method, seed, args)
-            entries[key] = entry = run_method(method, folder, seed, env_id, maze, goals, args)
-            runner.write_json(path, report)  # each entry as soon as it finishes
-            print(f"{maze_name} {method} seed {seed}: success {entry['success']:.2f} after {entry['env_steps']} "
-                  f"env steps" + (f", any single skill {entry['any_skill_success']:.2f}" if method != "flat"
-                                  else "") + f" ({entry['train_seconds']:.0f}s)", flush=True)
-    report["aggregates"] = table = aggregate(entries)
-    runner.write_json(path, report)
-    plot_curves(maze_name, table, os.path.splitext(path)[0] + ".png")
-    print(f"\n{maze_name:<14}{'success':>22}{'far goals':>22}{'any single skill':>22}   (mean [95% interval])")
-    for method, cell in table.items():
-        print(f"{method:<14}" + "".join(f"{cell[key]['mean']:>9.2f} [{cell[key]['ci95'][0]:.2f}, "
-                                        f"{cell[key]['ci95'][1]:.2f}]" if key in cell else f"{'-':>22}"
-                                        for key in ("success", "far_success", "any_skill_success")))
-    print(f"wrote {path} and its figure")
+        path = args.output.format(maze=maze_name)
+        # seed after seed: a study stopped early has every method at its first seeds
+        jobs = [job(maze_name, maze, env_id, method, sources[method].replace("{seed}", str(seed)) if method in sources
+                    else None, seed, args) for seed in args.seeds for method in [*sources, *BASELINES]]
+        prepare = {id(j): partial(navigation_run, maze_name, j.spec["method"], j.spec["seed"], args) for j in jobs
+                   if j.spec["method"] in args.navigation and maze_name in args.mazes}
+        study = runner.Study("downstream", path, entry_of, partial(report_of, maze_name=maze_name, maze=maze,
+                                                                   args=args), status,
+                             listed=lambda report: list(report.get("entries", {}).values()),
+                             before=lambda j: prepare.get(id(j), lambda: True)())
+        runs, report = runner.conduct(study, jobs, args)
+        failed += report["failed"]
+        table = report["aggregates"]
+        plot_curves(maze_name, table, os.path.splitext(path)[0] + ".png")
+        print(f"\n{maze_name:<14}{'success':>22}{'far goals':>22}{'any single skill':>22}   (mean [95% interval])")
+        for method, cell in table.items():
+            print(f"{method:<14}" + "".join(f"{cell[key]['mean']:>9.2f} [{cell[key]['ci95'][0]:.2f}, "
+                                            f"{cell[key]['ci95'][1]:.2f}]" if key in cell else f"{'-':>22}"
+                                            for key in ("success", "far_success", "any_skill_success")))
+        print(f"wrote {path} and its figure")
+    runner.exit_if_failed(failed)
 
 
 if __name__ == "__main__":

@@ -12,25 +12,21 @@ frames drawn are rendered, so a robot's strips take seconds where its videos tak
 backend (MUJOCO_GL=egl or osmesa). Writes results/figure5_<robot>.png.
 """
 
-import json
 import os
 import sys
 from dataclasses import dataclass
 from pathlib import Path
 
-import matplotlib
+import gymnasium as gym
+import numpy as np
+import torch
+import tyro
 
-matplotlib.use("Agg")  # files only, no display
-import gymnasium as gym  # noqa: E402
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-import torch  # noqa: E402
-import tyro  # noqa: E402
-
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 import rest  # noqa: E402  (first: it sets MUJOCO_GL, which mujoco reads when imported)
 import mujoco  # noqa: E402
+from studies.plumbing.figures import plt, save  # noqa: E402
+from studies.plumbing.runner import evaluation  # noqa: E402
 
 
 @dataclass
@@ -99,8 +95,7 @@ def draw(env_id, args):
         if not os.path.isfile(os.path.join(run_dir, "checkpoint.pt")):
             print(f"figure5.py: no {run_dir}; its strip is left out", file=sys.stderr)
             continue
-        with open(os.path.join(run_dir, "eval.json")) as f:
-            result = json.load(f)
+        result = evaluation(run_dir)
         skills = chosen_skills(result) if algo == "rest" else [int(np.argmax(result["max_abs_x"]))]
         env, states = episode_states(run_dir, skills)
         for skill in skills:
@@ -122,13 +117,11 @@ def draw(env_id, args):
         ax.set_yticks([])
         ax.set_title(label, fontsize=8, loc="left")
     fig.suptitle(f"Figure 5 on {env_id}: one episode per skill, {args.frames} frames at equal time steps, the camera "
-                 "following the torso",
-                 fontsize=9)
+                 "following the torso", fontsize=9)
     fig.tight_layout()
     path = os.path.join("results", f"figure5_{env_id.split('-')[0].lower()}.png")
     os.makedirs("results", exist_ok=True)
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
+    save(fig, path)
     print(f"wrote {path}: {', '.join(label for label, *_ in rows)}")
     return path
 

@@ -22,17 +22,14 @@ from dataclasses import dataclass
 from functools import partial
 from pathlib import Path
 
-import matplotlib
-
-matplotlib.use("Agg")  # files only, no display
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-import tyro  # noqa: E402
+import numpy as np
+import tyro
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 from studies.plumbing import runner  # noqa: E402
-from studies.plumbing.stats import interval  # noqa: E402
+from studies.plumbing.figures import band, plt, save  # noqa: E402
+from studies.plumbing.stats import cell, interval  # noqa: E402
 
 
 @dataclass
@@ -48,8 +45,7 @@ class Args(runner.Options):
 
 def best_skill(folder):
     """The skill with the highest gym return in a run's eval.json (3 rollouts each)."""
-    with open(os.path.join(folder, "eval.json")) as f:
-        return int(np.argmax(json.load(f)["episodic_return"]))
+    return int(np.argmax(runner.evaluation(folder)["episodic_return"]))
 
 
 def job(method, seed, args):
@@ -101,17 +97,13 @@ def report_of(runs, previous, args, **extra):
 
 def plot(table, args, path):
     fig, ax = plt.subplots(figsize=(6.5, 4))
-    for k, (method, cell) in enumerate(table.items()):
-        steps = np.array(cell["env_steps"]) / 1e3
-        label = "PPO from scratch" if method == "scratch" else f"from {method}'s skill {cell['init_skill']}"
-        ax.plot(steps, [p["mean"] for p in cell["curve"]], color=f"C{k}", label=label)
-        ax.fill_between(steps, [p["ci95"][0] for p in cell["curve"]], [p["ci95"][1] for p in cell["curve"]],
-                        color=f"C{k}", alpha=0.2, lw=0)
+    for k, (method, summary) in enumerate(table.items()):
+        label = "PPO from scratch" if method == "scratch" else f"from {method}'s skill {summary['init_skill']}"
+        band(ax, np.array(summary["env_steps"]) / 1e3, summary["curve"], f"C{k}", label)
     ax.set(xlabel="env steps (thousands)", ylabel="gym return", title=f"PPO on {args.env_id}: a skill as head start")
     ax.legend(fontsize=8)
     fig.tight_layout()
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
+    save(fig, path)
 
 
 def main(args):
@@ -123,15 +115,12 @@ def main(args):
     finetune = runner.Study("finetune", results_path(args), entry_of,
                             partial(report_of, args=args),
                             lambda entry: f"final return {entry['returns'][-1]:.0f}")
-    with runner.holding(finetune.results):
-        runs, failed = runner.run(finetune, jobs, args)
-        report = runner.finish(finetune, jobs, runs, failed=failed)
+    runs, report = runner.conduct(finetune, jobs, args)
     plot(report["summary"], args, results_path(args)[:-len(".json")] + ".png")
-    for method, cell in report["summary"].items():
-        final = cell["final_return"]
-        print(f"{method:>8}: final return {final['mean']:.0f} [{final['ci95'][0]:.0f}, {final['ci95'][1]:.0f}] "
-              f"over seeds {final['per_seed']}")
-    runner.exit_if_failed(failed)
+    for method, summary in report["summary"].items():
+        print(f"{method:>8}: final return {cell(summary['final_return'], 0)} over seeds "
+              f"{summary['final_return']['per_seed']}")
+    runner.exit_if_failed(report["failed"])
 
 
 if __name__ == "__main__":

@@ -21,7 +21,6 @@ x_coverage, max |x| per skill, forward / backward / in-place counts); per test a
 95% bootstrap interval over seeds, beside the same for the control runs of the locomotion study.
 """
 
-import json
 import os
 import shlex
 import sys
@@ -30,13 +29,14 @@ from functools import partial
 from pathlib import Path
 from typing import Literal
 
-import numpy as np
 import tyro
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
+import rest  # noqa: E402
+from studies.locomotion import summary_cell  # noqa: E402
 from studies.plumbing import runner  # noqa: E402
-from studies.plumbing.stats import interval  # noqa: E402
+from studies.plumbing.stats import cell, markdown  # noqa: E402
 
 # test: {arm: (env id, algorithm, further rest.py flags, env steps)}, and the locomotion study's robot it is set beside
 TESTS = {
@@ -81,28 +81,18 @@ def job(test, arm, seed, args):
 def entry_of(job, finished):
     """A run's line in RESULTS: what ran (its command, rest.py's blob id, seconds) and its evaluation."""
     env_id, algo, flags, _ = TESTS[job.spec["test"]][0][job.spec["arm"]]
-    with open(os.path.join(job.run_dir, "eval.json")) as f:
-        result = json.load(f)
-    return dict(job.key, env_id=env_id, algo=algo, flags=list(flags), rest_py=finished["rest_py"],
-                seconds=finished["seconds"], command=" ".join(["python", "studies/variants.py", *job.command[1:-4]]),
+    result = runner.evaluation(job.run_dir)
+    return dict(job.key, env_id=env_id, algo=algo, flags=list(flags), **finished,
+                command=" ".join(["python", "studies/variants.py", *job.command[1:-4]]),
                 **{key: result[key] for key in ("x_coverage", "max_abs_x", "final_x", "forward", "backward",
-                                                "in_place")}, **({"resumed": True} if finished.get("resumed") else {}))
-
-
-def cell(runs):
-    return dict(seeds=[r["seed"] for r in runs], x_coverage=interval([r["x_coverage"] for r in runs]),
-                mean_max_abs_x=interval([float(np.mean(r["max_abs_x"])) for r in runs]),
-                **{key: int(sum(r[key] for r in runs)) for key in ("forward", "backward", "in_place")})
+                                                "in_place")})
 
 
 def controls(env_id, seeds):
     """The locomotion study's runs of env_id at rest.py's MuJoCo defaults, per algorithm, on these seeds."""
-    if not os.path.isfile(CONTROLS):
-        return {}
-    with open(CONTROLS) as f:
-        runs = [r for r in json.load(f)["runs"] if r["env_id"] == env_id and not r["rest_args"]
-                and r["total_timesteps"] == 1_000_000 and r["seed"] in seeds]
-    return {algo: cell([r for r in runs if r["algo"] == algo]) for algo in ("rest", "diayn")
+    runs = [r for r in (runner.read_json(CONTROLS) or {}).get("runs", []) if r["env_id"] == env_id
+            and not r["rest_args"] and r["total_timesteps"] == 1_000_000 and r["seed"] in seeds]
+    return {algo: summary_cell([r for r in runs if r["algo"] == algo]) for algo in ("rest", "diayn")
             if any(r["algo"] == algo for r in runs)}
 
 
@@ -115,7 +105,7 @@ def summarise(runs, args):
             here = sorted((r for r in runs if (r["test"], r["arm"], r["total_timesteps"], r["rest_args"]) ==
                            (test, arm, budget(steps, args), args.rest_args)), key=lambda r: r["seed"])
             if here:
-                cells[arm] = cell(here)
+                cells[arm] = summary_cell(here)
         if cells:
             seeds = sorted({s for c in cells.values() for s in c["seeds"]})
             table[test] = dict(arms=cells, control_env=control_env, controls=controls(control_env, seeds))
@@ -131,11 +121,23 @@ def report_of(runs, previous, args, **extra):
                 runs=sorted(runs, key=lambda r: (r["test"], r["arm"], r["seed"])))
 
 
-def line(name, c):
-    cov, far = c["x_coverage"], c["mean_max_abs_x"]
-    return (f"  {name:<22}{cov['mean']:6.1f} [{cov['ci95'][0]:5.1f}, {cov['ci95'][1]:5.1f}]  {far['mean']:6.2f} "
-            f"[{far['ci95'][0]:5.2f}, {far['ci95'][1]:5.2f}]  {c['forward']}/{c['backward']}/{c['in_place']}"
-            f"  seeds {c['seeds']}")
+def halfcheetah_table(report):
+    """Per test of the study (studies/tables.py prints it), each arm (what it changes) and, below it, the controls it
+    is read against: the locomotion study's runs of the same seeds on the unchanged robot."""
+    def numbers(c):
+        return [cell(c["x_coverage"], 1), cell(c["mean_max_abs_x"], 2),
+                f"{c['forward']} / {c['backward']} / {c['in_place']}", ", ".join(map(str, c["seeds"]))]
+
+    rows = []
+    for test, entry in report["summary"].items():
+        for arm, c in entry["arms"].items():
+            env_id, algo, flags, steps = TESTS[test][0][arm]
+            budget = "" if steps == 1_000_000 else f", {steps / 1e6:g}M env steps"
+            rows.append([test, " ".join([rest.ALGORITHMS[algo].label, *flags]) + budget, env_id, *numbers(c)])
+        for algo, c in entry["controls"].items():
+            rows.append([test, f"control: {rest.ALGORITHMS[algo].label}", entry["control_env"], *numbers(c)])
+    return markdown(["test", "arm", "robot", "x coverage (cells)", "mean max \\|x\\| (m)",
+                     "forward / backward / in place", "seeds"], rows)
 
 
 def main(args):
@@ -144,18 +146,9 @@ def main(args):
     print(f"{len(jobs)} runs, {runner.where(args)}", flush=True)
     halfcheetah = runner.Study("halfcheetah", RESULTS, entry_of, partial(report_of, args=args),
                                lambda entry: f"x_coverage {entry['x_coverage']}")
-    with runner.holding(RESULTS):
-        runs, failed = runner.run(halfcheetah, jobs, args)
-        report = runner.finish(halfcheetah, jobs, runs, failed=failed)
-    print(f"\n{'':<24}{'x coverage (cells)':<22}{'mean max |x| (m)':<18}fwd/back/in place")
-    for test, row in report["summary"].items():
-        print(f"{test} (control: {row['control_env']}, the locomotion study)")
-        for arm, c in row["arms"].items():
-            print(line(arm, c))
-        for algo, c in row["controls"].items():
-            print(line(f"control {algo}", c))
-    print(f"wrote {RESULTS}")
-    runner.exit_if_failed(failed)
+    runs, report = runner.conduct(halfcheetah, jobs, args)
+    print("\n" + halfcheetah_table(report) + f"\nwrote {RESULTS}")
+    runner.exit_if_failed(report["failed"])
 
 
 if __name__ == "__main__":

@@ -10,12 +10,13 @@ Runs go to runs/locomotion/<env>/<algo>/<seed> (log in stdout.log). Writes, in .
     locomotion.json                every run's eval.json numbers, and per robot and algorithm the mean and 95%
                                    bootstrap interval over seeds of x_coverage (xy_coverage) and the mean max |x|
     figure6.png                    x against time of every skill (x-y robots: y against x), rows robots, columns
-                                   algorithms, the first seed (figure6_<robots>.png for robots besides the three)
+                                   algorithms, the first seed (figure6_<robots>.png for robots besides the three;
+                                   none of --rest-args runs, which train in folders of their own, unless shipped)
     checkpoints/<env>__<algo>/     the first seed's run for evaluation only (networks and normalisers, no
                                    optimiser state): `python rest.py --eval results/checkpoints/Hopper-v4__rest`
 """
 
-import json
+import hashlib
 import os
 import shlex
 import sys
@@ -25,10 +26,6 @@ from functools import partial
 from pathlib import Path
 from typing import Literal
 
-import matplotlib
-
-matplotlib.use("Agg")  # files only, no display
-import matplotlib.pyplot as plt
 import numpy as np
 import torch
 import tyro
@@ -38,7 +35,8 @@ sys.path.insert(0, str(ROOT))
 import rest  # noqa: E402
 import runs  # noqa: E402
 from studies.plumbing import runner  # noqa: E402
-from studies.plumbing.stats import interval  # noqa: E402
+from studies.plumbing.figures import plt, save  # noqa: E402
+from studies.plumbing.stats import cell, interval, markdown  # noqa: E402
 
 ALGOS = tuple(name for name in rest.ALGORITHMS if name != "ppo")
 
@@ -64,8 +62,10 @@ RESULTS = os.path.join("results", "locomotion.json")
 METRICS = ("env_steps", "x_coverage", "forward", "backward", "in_place", "max_abs_x", "final_x", "episodic_return")
 
 
-def run_dir(env_id, algo, seed):
-    return os.path.join("runs", "locomotion", env_id, algo, str(seed))
+def run_dir(env_id, algo, seed, rest_args=""):
+    """A run's folder: runs/locomotion/<env>/<algo>/<seed>; with --rest-args, <algo>+<their hash> (other runs)."""
+    folder = f"{algo}+{hashlib.sha1(rest_args.encode()).hexdigest()[:8]}" if rest_args else algo
+    return os.path.join("runs", "locomotion", env_id, folder, str(seed))
 
 
 def figure_path(args):
@@ -85,7 +85,7 @@ def ships(args):
 
 def job(env_id, algo, seed, args):
     """One run: robot, algorithm, seed; the same run also has this budget and these further rest.py flags."""
-    directory, spec = run_dir(env_id, algo, seed), dict(env_id=env_id, algo=algo, seed=seed)
+    directory, spec = run_dir(env_id, algo, seed, args.rest_args), dict(env_id=env_id, algo=algo, seed=seed)
     return runner.Job(f"{env_id} {algo} {seed}", spec,
                       dict(spec, total_timesteps=args.total_timesteps, rest_args=args.rest_args), directory,
                       [str(ROOT / "rest.py"), "--env-id", env_id, "--algo", algo, "--seed", str(seed),
@@ -100,24 +100,18 @@ def checkpoint_dir(env_id, algo):
 def shipped_matches(entry):
     """Whether results/checkpoints holds this run (its eval.json has the entry's numbers): the first seed's entry is
     reused only with its checkpoint, which Figure 6 and the notebooks load."""
-    path = os.path.join(checkpoint_dir(entry["env_id"], entry["algo"]), "eval.json")
-    if not os.path.isfile(path):
-        return False
-    with open(path) as f:
-        shipped = json.load(f)
-    return all(shipped.get(metric) == entry[metric] for metric in METRICS)
+    shipped = runner.evaluation(checkpoint_dir(entry["env_id"], entry["algo"]))
+    return shipped is not None and all(shipped.get(metric) == entry[metric] for metric in METRICS)
 
 
 def study(args):
     def entry_of(job, finished):
         """A run's line in RESULTS: what ran (budget, flags, rest.py's blob id, seconds) and its evaluation. The
         first seed's run of the default study also goes to results/checkpoints, for evaluation."""
-        with open(os.path.join(job.run_dir, "eval.json")) as f:
-            result = json.load(f)
+        result = runner.evaluation(job.run_dir)
         if job.spec["seed"] == args.seeds[0] and ships(args):
             runs.copy_for_evaluation(job.run_dir, checkpoint_dir(job.spec["env_id"], job.spec["algo"]))
-        return dict(job.key, seconds=finished["seconds"], rest_py=finished["rest_py"],
-                    **({"resumed": True} if finished.get("resumed") else {}),
+        return dict(job.key, **finished,
                     **{key: result[key] for key in METRICS + (("xy_coverage",) if "xy_coverage" in result else ())})
 
     def status(result):
@@ -159,6 +153,12 @@ def trajectories(directory):
     return [[r[:, :max(views.positions, 1)] for r in skill] for skill in rollouts]
 
 
+def summary_cell(runs):
+    """x_coverage and the mean max |x| of one robot and algorithm over seeds (per-seed values, mean, 95% interval),
+    the forward / backward / in-place counts summed (studies/halfcheetah.py's cells too)."""
+    return dict(seeds=[r["seed"] for r in runs], x_coverage=interval([r["x_coverage"] for r in runs]),
+                mean_max_abs_x=interval([float(np.mean(r["max_abs_x"])) for r in runs]),
+                **{key: int(sum(r[key] for r in runs)) for key in ("forward", "backward", "in_place")})
 
 
 def summarise(runs):
@@ -170,16 +170,42 @@ def summarise(runs):
             here = [r for r in runs if r["env_id"] == env_id and r["algo"] == algo]
             if not here:
                 continue
-            cell = dict(seeds=[r["seed"] for r in here],
-                        x_coverage=interval([r["x_coverage"] for r in here]),
-                        mean_max_abs_x=interval([np.mean(r["max_abs_x"]) for r in here]),
-                        best_max_abs_x=interval([np.max(r["max_abs_x"]) for r in here]),
-                        mean_return=interval([np.mean(r["episodic_return"]) for r in here]),
-                        **{key: int(sum(r[key] for r in here)) for key in ("forward", "backward", "in_place")})
-            if all("xy_coverage" in r for r in here):
-                cell["xy_coverage"] = interval([r["xy_coverage"] for r in here])
-            table.setdefault(env_id, {})[algo] = cell
+            table.setdefault(env_id, {})[algo] = dict(
+                summary_cell(here), best_max_abs_x=interval([np.max(r["max_abs_x"]) for r in here]),
+                mean_return=interval([np.mean(r["episodic_return"]) for r in here]),
+                **({"xy_coverage": interval([r["xy_coverage"] for r in here])}
+                   if all("xy_coverage" in r for r in here) else {}))
     return table
+
+
+# ----------------------------------------------------------------------------- tables (studies/tables.py prints them)
+def locomotion_table(summary):
+    """Per robot and algorithm of one setting's summary: x coverage (1 m cells), and x-y coverage where a robot has
+    a y, and mean max |x|, with intervals; forward/backward/in place."""
+    planar = not any("xy_coverage" in c for per_algo in summary.values() for c in per_algo.values())
+    rows = []
+    for env_id, per_algo in summary.items():
+        best = {metric: max(c[metric]["mean"] for c in per_algo.values() if metric in c)
+                for metric in ("x_coverage", "xy_coverage") if any(metric in c for c in per_algo.values())}
+        for algo, c in per_algo.items():
+            xy = [] if planar else [cell(c["xy_coverage"], 1, c["xy_coverage"]["mean"] == best["xy_coverage"])
+                                    if "xy_coverage" in c else "-"]
+            rows.append([env_id, rest.ALGORITHMS[algo].label,
+                         cell(c["x_coverage"], 1, c["x_coverage"]["mean"] == best["x_coverage"]), *xy,
+                         cell(c["mean_max_abs_x"], 2), f"{c['forward']} / {c['backward']} / {c['in_place']}",
+                         str(len(c["x_coverage"]["per_seed"]))])
+    return markdown(["robot", "algorithm", "x coverage (cells)", *([] if planar else ["x-y coverage (cells)"]),
+                     "mean max \\|x\\| (m)", "forward / backward / in place", "seeds"], rows)
+
+
+def locomotion_tables(report):
+    """One table per setting of the file (budget and rest.py flags), rest.py's MuJoCo defaults first, each under a
+    line naming its setting; a file without `summaries` has one table, of its `summary`."""
+    if "summaries" not in report:
+        return locomotion_table(report["summary"])
+    return "\n\n".join(f"{setting['total_timesteps']:,} env steps"
+                       + (f", rest.py {setting['rest_args']}" if setting["rest_args"] else "")
+                       + f"\n\n{locomotion_table(setting['summary'])}" for setting in report["summaries"])
 
 
 def plot_figure6(paths, env_ids, algos, seed, path):
@@ -200,8 +226,7 @@ def plot_figure6(paths, env_ids, algos, seed, path):
                    title=f"{env_id}: {rest.ALGORITHMS[algo].label}")
     fig.suptitle(f"Figure 6: every skill's position, 3 evaluation rollouts each (seed {seed})")
     fig.tight_layout()
-    fig.savefig(path, dpi=90)
-    plt.close(fig)
+    save(fig, path, dpi=90)
 
 
 def main(args):
@@ -209,36 +234,26 @@ def main(args):
         rest.resolve_args(rest.Args(env_id=env_id))  # an unknown id: rest.py's one-line error, now
         if rest.env_family(env_id) != "mujoco":
             sys.exit(f"locomotion.py: --env-ids must be MuJoCo locomotion ids, got {env_id!r}")
-    start = time.time()
+    start, first = time.time(), args.seeds[0]
     # seed after seed: a study stopped early has every robot and algorithm at its first seeds
     jobs = [job(env_id, algo, seed, args) for seed in args.seeds for env_id in args.env_ids for algo in args.algos]
     print(f"{len(jobs)} runs of {args.total_timesteps:,} env steps, {runner.where(args)}", flush=True)
-    locomotion = study(args)
-    with runner.holding(RESULTS):
-        runs, failed = runner.run(locomotion, jobs, args)
-        first = args.seeds[0]
+
+    def figure6(runs):  # Figure 6's runs, while the study holds the results file
         folders = {(r["env_id"], r["algo"]): checkpoint_dir(r["env_id"], r["algo"]) if ships(args) else
-                   run_dir(r["env_id"], r["algo"], first) for r in runs if r["seed"] == first}  # Figure 6's runs
+                   run_dir(r["env_id"], r["algo"], first) for r in runs
+                   if r["seed"] == first and (ships(args) or not args.rest_args)}
         folders = {pair: f for pair, f in folders.items() if os.path.isfile(os.path.join(f, "checkpoint.pt"))}
         if folders:
             plot_figure6({pair: trajectories(f) for pair, f in folders.items()}, args.env_ids, args.algos, first,
                          figure_path(args))
-        report = runner.finish(locomotion, jobs, runs, wall_seconds=time.time() - start, failed=failed)
-    table, versions = report["summary"], report["rest_py_versions"]
-    print(f"\n{'robot':<16}{'algorithm':<10}{'x coverage (cells)':>26}{'mean max |x| (m)':>26}  fwd/back/in place")
-    for env_id, per_algo in table.items():
-        for algo, cell in per_algo.items():
-            cov, far = cell["x_coverage"], cell["mean_max_abs_x"]
-            print(f"{env_id:<16}{rest.ALGORITHMS[algo].label:<10}{cov['mean']:>8.1f} "
-                  f"[{cov['ci95'][0]:5.1f}, {cov['ci95'][1]:5.1f}]{far['mean']:>14.2f} "
-                  f"[{far['ci95'][0]:5.2f}, {far['ci95'][1]:5.2f}]"
-                  f"  {cell['forward']}/{cell['backward']}/{cell['in_place']}")
-    if len(versions) > 1:
-        print(f"warning: the runs were trained by {len(versions)} versions of rest.py: {versions}", file=sys.stderr)
+        return dict(wall_seconds=time.time() - start)
+    runs, report = runner.conduct(study(args), jobs, args, figure6)
+    print("\n" + locomotion_table(report["summary"]))
     print(f"{len(runs)} runs ({sum(r['reused'] for r in runs)} reused) in {report['wall_seconds'] / 60:.1f} min, "
           f"{runner.where(args)}; wrote results/locomotion.json, {figure_path(args)}"
           + (", results/checkpoints/" if ships(args) else ""))
-    runner.exit_if_failed(failed)
+    runner.exit_if_failed(report["failed"])
 
 
 if __name__ == "__main__":

@@ -1,20 +1,16 @@
-"""The paper's navigation results (Figures 1 and 4, Section 4.1): ReST against DIAYN, DIAYN-i, DADS,
-DADS-i and the ablation no paper has (ReST's Eq. 7 reward, trained in parallel), on the four mazes.
-
-Each run is `rest.py` in its own process (one per core, OMP_NUM_THREADS=1), in
-runs/navigation/<maze>/<algo>/<seed>, with its log in stdout.log there. rest.py evaluates the model
-after every second round (eval_history.jsonl) and the converged one 3 times (SC from 1 rollout per skill,
-MI from 20: eval.json's `*_repeats`); this script takes each seed's mean of those 3 and reports, per
-maze and algorithm, the per-seed values, their mean with a 95% bootstrap interval over seeds, and
-ReST's probability of improvement over every other algorithm (the share of seed pairs it wins).
+"""The paper's navigation results (Figures 1 and 4, Section 4.1): ReST against DIAYN, DIAYN-i, DADS, DADS-i and the
+ablation no paper has (ReST's Eq. 7 reward, trained in parallel), on the four mazes. A seed's SC and MI are the
+mean of rest.py's 3 final evaluations (eval.json's `*_repeats`); per maze and algorithm the study reports their mean
+with a 95% bootstrap interval over seeds and ReST's probability of improvement over every other algorithm.
 
     python studies/navigation.py                                   # the whole study: 4 mazes x 6 algos x 5 seeds
     python studies/navigation.py --mazes DoorMaze --skip-existing  # one maze; reuse finished runs
     python studies/navigation.py --maze-files my_maze.json         # your own maze beside the four
     python studies/navigation.py --ray-address auto                # every run as a task on a Ray cluster
+    python studies/navigation.py --name navigation_authors_rnd --algos rest --rest-args="$AUTHORS_RND"
+                                   # ReST with the authors' RND (AUTHORS_RND below), in a results file of its own
 
-Like rest.py it works in the current directory (run it from the repository root): runs under
-./runs/navigation, and in ./results:
+Runs go to runs/navigation/<maze>/<algo>/<seed>; in ./results:
     navigation.json              every run's numbers, the aggregates, the budget, the wall time
     navigation.png               Figure 4's right columns: SC and MI per algorithm and maze
     navigation_curves.png        SC and MI against env steps, per maze and algorithm (mean, 95% interval)
@@ -22,8 +18,10 @@ Like rest.py it works in the current directory (run it from the repository root)
     exploration_degradation.png  Figure 1 on DoorMaze (when rest and diayn are among --algos)
 """
 
+import hashlib
 import json
 import os
+import shlex
 import sys
 import time
 from dataclasses import dataclass
@@ -31,10 +29,6 @@ from functools import partial
 from pathlib import Path
 from typing import Literal
 
-import matplotlib
-
-matplotlib.use("Agg")  # files only, no display
-import matplotlib.pyplot as plt
 import numpy as np
 import torch
 import tyro
@@ -44,14 +38,18 @@ sys.path.insert(0, str(ROOT))
 import mazes  # noqa: E402
 import rest  # noqa: E402
 import runs  # noqa: E402
+from matplotlib.colors import to_rgb  # noqa: E402
 from studies.plumbing import runner  # noqa: E402
-from studies.plumbing.stats import interval, probability_of_improvement  # noqa: E402
+from studies.plumbing.figures import band, plt, save  # noqa: E402
+from studies.plumbing.stats import cell, fewer_seeds, interval, markdown, probability_of_improvement  # noqa: E402
 
 # The compared algorithms: rest.py's skill-discovery rows, the ablation no paper has last
 ALGOS = tuple(sorted((name for name in rest.ALGORITHMS if name != "ppo"), key=lambda name: name == "rest-parallel"))
 LABELS = {name: rest.ALGORITHMS[name].label for name in ALGOS}
 MazeName = Literal["DoorMaze", "CenterMaze", "4RoomMaze", "9RoomMaze"]
 AlgoName = Literal[ALGOS]
+METRICS = {"state_coverage": "SC", "mutual_information": "MI (nats)"}
+MAZE_ORDER = ("DoorMaze", "CenterMaze", "4RoomMaze", "9RoomMaze")
 
 
 @dataclass
@@ -70,17 +68,21 @@ class Args(runner.Options):
     name: str = "navigation"
     """the results file, results/<name>.json, and the prefix of the figures of another name (e.g.
     --name navigation_10M --total-timesteps 10000000 keeps the default study's files)"""
+    rest_args: str = ""
+    """further rest.py flags for every run, as one string (--rest-args="$AUTHORS_RND"); each entry records them, and
+    runs of other flags are other runs, in other folders"""
+
+
+# the authors' code's RND (docs/implementation_details.md, rest.py detail 4)
+AUTHORS_RND = ("--rnd-target authors --model-hidden 512 --rnd-output-dim 5 --rnd-error mean --model-learning-rate "
+               "0.01 --model-steps 80")
 
 
 # ----------------------------------------------------------------------------- the study's runs
-def run_dir(maze, algo, seed, name="navigation"):
-    """A run's folder: runs/<the study's --name>/<maze>/<algo>/<seed>."""
-    return os.path.join("runs", name, maze, algo, str(seed))
-
-
-def file_mazes(files):
-    """name -> (path, Maze) of the --maze-files."""
-    return {maze.name: (path, maze) for path, maze in ((path, mazes.load_maze(path)) for path in files)}
+def run_dir(maze, algo, seed, name="navigation", rest_args=""):
+    """A run's folder: runs/<the study's --name>/<maze>/<algo>/<seed>; with --rest-args, <algo>+<their hash>."""
+    folder = f"{algo}+{hashlib.sha1(rest_args.encode()).hexdigest()[:8]}" if rest_args else algo
+    return os.path.join("runs", name, maze, folder, str(seed))
 
 
 def maze_command(env_id, algo, seed, total_timesteps, directory, *flags):
@@ -92,21 +94,18 @@ def maze_command(env_id, algo, seed, total_timesteps, directory, *flags):
 
 
 def job(maze, algo, seed, args, env_id=None):
-    directory = run_dir(maze, algo, seed, args.name)
-    return runner.Job(f"{maze} {algo} seed {seed}", dict(maze=maze, algo=algo, seed=seed),
-                      dict(maze=maze, algo=algo, seed=seed, total_timesteps=args.total_timesteps), directory,
-                      maze_command(env_id or f"{maze}-v0", algo, seed, args.total_timesteps, directory))
-
-
-def read_eval(directory):
-    with open(os.path.join(directory, "eval.json")) as f:
-        return json.load(f)
+    """One run; its key has the budget and any --rest-args (None: the recorded entries of no further flags)."""
+    directory, spec = run_dir(maze, algo, seed, args.name, args.rest_args), dict(maze=maze, algo=algo, seed=seed)
+    key = dict(spec, total_timesteps=args.total_timesteps, rest_args=args.rest_args or None)
+    return runner.Job(f"{maze} {algo} seed {seed}", spec, key, directory, maze_command(
+        env_id or f"{maze}-v0", algo, seed, args.total_timesteps, directory, *shlex.split(args.rest_args)))
 
 
 def entry_of(job, finished):
     """A finished run's line in the results file: what ran, its evaluation, and every evaluation of its training."""
-    result = read_eval(job.run_dir)
-    return dict(job.key, run_dir=job.run_dir, rest_py=finished["rest_py"], env_steps=result["env_steps"],
+    result = runner.evaluation(job.run_dir)
+    return dict({key: value for key, value in job.key.items() if value is not None}, run_dir=job.run_dir,
+                rest_py=finished["rest_py"], env_steps=result["env_steps"],
                 train_seconds=runs.training_seconds(job.run_dir),
                 **{key: result[key] for key in ("state_coverage", "mutual_information", "state_coverage_repeats",
                                                 "mutual_information_repeats")},
@@ -126,15 +125,18 @@ def report_of(runs, previous, args, **extra):
     writes (Figure 1's shares, the workers, the wall time) is kept from the file it replaces, of the same budget,
     until a study's end writes it anew: a run recorded on its own, or a study's end without the run folders of
     Figure 1, does not drop it."""
-    here = [r for r in runs if r["total_timesteps"] == args.total_timesteps]
+    here = [r for r in runs if r["total_timesteps"] == args.total_timesteps
+            and r.get("rest_args") == (args.rest_args or None)]
     report = dict(total_timesteps=args.total_timesteps, seeds=sorted({r["seed"] for r in here}),
+                  **({"rest_args": args.rest_args} if args.rest_args else {}),
                   metrics="SC: 1 rollout per skill, MI: 20, each 3 times per model, 10 x 10 cells; a seed's "
                           "value: the mean of its 3; over seeds: mean and 95% percentile-bootstrap interval; "
                           "rest_improvement_probability: share of seed pairs in which ReST's value is higher; "
                           "curves: the same at every evaluation of training",
                   train_seconds_total=sum(r["train_seconds"] for r in here),
                   aggregates=aggregate(here), curves=curves(here), **extra)
-    kept = previous if previous.get("total_timesteps") == args.total_timesteps else {}
+    kept = previous if (previous.get("total_timesteps"), previous.get("rest_args")) == (
+        args.total_timesteps, args.rest_args or None) else {}
     report.update({key: value for key, value in kept.items() if key not in report and key != "runs"})
     report["runs"] = sorted(runs, key=lambda r: (r["total_timesteps"], r["seed"], r["maze"], ALGOS.index(r["algo"])
                                                  if r["algo"] in ALGOS else 0))
@@ -142,26 +144,29 @@ def report_of(runs, previous, args, **extra):
 
 
 # ----------------------------------------------------------------------------- aggregation
+def over_seeds(runs):
+    """SC and MI of runs of one setting: each seed's mean over its 3 evaluations (per_seed), their mean and 95%
+    bootstrap interval over seeds."""
+    cells = {}
+    for metric in METRICS:
+        seeds = {str(run["seed"]): float(np.mean(run[f"{metric}_repeats"])) for run in runs}
+        cells[metric] = dict(interval(list(seeds.values())), per_seed=seeds)
+    return cells
+
+
 def aggregate(runs):
-    """Per maze and algorithm, SC and MI: each seed's mean over its 3 evaluations (per_seed), their mean and 95%
-    bootstrap interval over seeds; and per maze ReST's probability of improvement over each other algorithm."""
+    """Per maze and algorithm, SC and MI over seeds (over_seeds); and per maze ReST's probability of improvement
+    over each other algorithm."""
     table = {}
     for run in runs:
         table.setdefault(run["maze"], {}).setdefault(run["algo"], []).append(run)
     for per_algo in table.values():
-        for algo, runs_here in per_algo.items():
-            cell = {}
-            for metric in ("state_coverage", "mutual_information"):
-                seeds = {str(run["seed"]): float(np.mean(run[f"{metric}_repeats"])) for run in runs_here}
-                cell[metric] = dict(interval(list(seeds.values())), per_seed=seeds)
-            per_algo[algo] = cell
-        if "rest" in per_algo:
-            for metric in ("state_coverage", "mutual_information"):
-                ours = list(per_algo["rest"][metric]["per_seed"].values())
-                for algo, cell in per_algo.items():
-                    if algo != "rest":
-                        cell[metric]["rest_improvement_probability"] = probability_of_improvement(
-                            ours, list(cell[metric]["per_seed"].values()))
+        per_algo.update({algo: over_seeds(runs_here) for algo, runs_here in per_algo.items()})
+        for metric in METRICS:
+            for algo, cells in per_algo.items():
+                if "rest" in per_algo and algo != "rest":
+                    cells[metric]["rest_improvement_probability"] = probability_of_improvement(
+                        list(per_algo["rest"][metric]["per_seed"].values()), list(cells[metric]["per_seed"].values()))
     return table
 
 
@@ -183,8 +188,86 @@ def curves(runs):
             steps = sorted(set.intersection(*({line["env_steps"] for line in h} for h in histories)))
             per_algo[algo] = dict(env_steps=steps, **{metric: [interval([
                 np.mean(next(line for line in h if line["env_steps"] == step)[f"{metric}_repeats"])
-                for h in histories]) for step in steps] for metric in ("state_coverage", "mutual_information")})
+                for h in histories]) for step in steps] for metric in METRICS})
     return table
+
+
+# ----------------------------------------------------------------------------- tables (studies/tables.py prints them)
+def maze_order(table):
+    """The mazes of an aggregates table in the paper's order, any other after them by name."""
+    return [m for m in MAZE_ORDER if m in table] + sorted(set(table) - set(MAZE_ORDER))
+
+
+def metric_table(table, columns, metric):
+    """Rows algorithms, one column per key of `columns` (each a dict algorithm -> its aggregate cell), each cell
+    mean [95% interval] over seeds, the best mean of a column in bold."""
+    algos = [a for a in LABELS if any(a in table[c] for c in columns)]
+    best = {c: max((table[c][a][metric]["mean"] for a in table[c]), default=None) for c in columns}
+    most = max(len(table[c][a][metric]["per_seed"]) for c in columns for a in table[c])
+
+    def text(c, a):
+        stats = table[c][a][metric]
+        return cell(stats, 2, stats["mean"] == best[c]) + fewer_seeds(len(stats["per_seed"]), most)
+
+    rows = [[LABELS[a]] + [text(c, a) if a in table[c] else "" for c in columns] for a in algos]
+    return markdown([METRICS[metric]] + list(columns), rows)
+
+
+def navigation_table(report, metric):
+    """One metric of Figure 4: rows algorithms, columns mazes, each cell mean [95% interval] over seeds."""
+    return metric_table(report["aggregates"], maze_order(report["aggregates"]), metric)
+
+
+def improvement_table(report):
+    """P(ReST > it) in SC and in MI, per maze and algorithm: 1 = ReST higher in every seed pair, 0.5 = a coin toss."""
+    table = report["aggregates"]
+    mazes = maze_order(table)
+    algos = [a for a in LABELS if a != "rest" and any(a in table[m] and "rest" in table[m] for m in mazes)]
+    rows = [[LABELS[a]] + [" / ".join(f"{table[m][a][metric]['rest_improvement_probability']:.2f}"
+                                      for metric in METRICS) if a in table[m] and "rest" in table[m] else ""
+                           for m in mazes] for a in algos]
+    return markdown(["P(ReST > it), SC / MI"] + mazes, rows)
+
+
+def millions(steps):
+    return f"{steps / 1e6:g}M"
+
+
+def budget_table(report, other, metric):
+    """One metric at two budgets: per maze of `report`, a column of `other`'s runs and one of `report`'s, each cell
+    mean [95% interval] over the seeds of `report`'s cell alone (so both columns are of the same seeds); a cell
+    missing one of those seeds is left empty."""
+    table = report["aggregates"]
+    budgets = sorted([(other["total_timesteps"], other["aggregates"]), (report["total_timesteps"], table)],
+                     key=lambda budget: budget[0])
+
+    def same_seeds(m, a, aggregates):  # `aggregates`' cell of maze m, algorithm a, on `table`'s seeds of it
+        seeds = table[m][a][metric]["per_seed"]
+        per_seed = aggregates.get(m, {}).get(a, {}).get(metric, {}).get("per_seed", {})
+        return {metric: interval([per_seed[s] for s in seeds])} if set(seeds) <= set(per_seed) else None
+
+    columns = {}
+    for m in maze_order(table):
+        for steps, aggregates in budgets:
+            found = {a: same_seeds(m, a, aggregates) for a in table[m]}
+            columns[f"{m}, {millions(steps)}"] = {a: c for a, c in found.items() if c is not None}
+    return metric_table(columns, columns, metric)
+
+
+def printed_tables(report, improvement=False, other=None, other_path=None):
+    """What `studies/tables.py navigation` prints: the SC and MI tables (beside `other`'s budget, read from
+    other_path, where given) under a line of the budget and seeds, or the improvement table."""
+    if improvement:
+        return improvement_table(report)
+    seeds = sorted({run["seed"] for run in report["runs"] if run["total_timesteps"] == report["total_timesteps"]})
+    if other is None:
+        head = f"{report['total_timesteps']:,} env steps, seeds {seeds}"
+        tables = [navigation_table(report, metric) for metric in METRICS]
+    else:
+        head = (f"{millions(other['total_timesteps'])} ({other_path}) and {millions(report['total_timesteps'])} "
+                f"env steps, seeds {seeds}")
+        tables = [budget_table(report, other, metric) for metric in METRICS]
+    return "\n\n".join([head, *tables])
 
 
 # ----------------------------------------------------------------------------- converged skills
@@ -199,60 +282,54 @@ def converged_trajectories(directory, rollouts=20):
 
 
 # ----------------------------------------------------------------------------- figures
+def maze_rows(table, draw):
+    """A figure of one row per maze of `table`, SC left and MI right: draw(ax, maze, metric, label) draws a panel."""
+    fig, axes = plt.subplots(len(table), 2, figsize=(9, 2.6 * len(table)), squeeze=False, layout="constrained")
+    for row, maze in zip(axes, table):
+        for ax, (metric, label) in zip(row, METRICS.items()):
+            draw(ax, maze, metric, label)
+            ax.set(ylabel=label, title=f"{maze}: {label}")
+    return fig, axes
+
+
 def plot_metrics(table, algos, path):
     """Figure 4's right columns: one row per maze, SC and MI bars per algorithm (the mean over seeds), error
     bars its 95% bootstrap interval, each seed's value as a dot."""
-    names = list(table)
-    fig, axes = plt.subplots(len(names), 2, figsize=(9, 2.6 * len(names)), squeeze=False,
-                             layout="constrained")
-    for row, maze in zip(axes, names):
+    def draw(ax, maze, metric, label):
         present = [a for a in algos if a in table[maze]]
-        for ax, metric, label in zip(row, ("state_coverage", "mutual_information"), ("SC", "MI (nats)")):
-            cells = [table[maze][a][metric] for a in present]
-            x = np.arange(len(present))
-            errors = np.array([[c["mean"] - c["ci95"][0], c["ci95"][1] - c["mean"]] for c in cells]).T
-            ax.bar(x, [c["mean"] for c in cells], yerr=errors, capsize=3,
-                   color=[f"C{list(ALGOS).index(a)}" for a in present])
-            for k, c in enumerate(cells):
-                seeds = list(c["per_seed"].values())
-                ax.plot(np.full(len(seeds), k), seeds, "k.", markersize=4)
-            ax.set_xticks(x, [LABELS[a] for a in present], rotation=30, ha="right", fontsize=8)
-            ax.set(ylabel=label, title=f"{maze}: {label}")
-        row[0].set_ylim(0, 1)
-        row[1].set_ylim(0, np.log(rest.Args.num_skills))
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
+        cells, x = [table[maze][a][metric] for a in present], np.arange(len(present))
+        errors = np.array([[c["mean"] - c["ci95"][0], c["ci95"][1] - c["mean"]] for c in cells]).T
+        ax.bar(x, [c["mean"] for c in cells], yerr=errors, capsize=3,
+               color=[f"C{list(ALGOS).index(a)}" for a in present])
+        for k, c in enumerate(cells):
+            ax.plot(np.full(len(c["per_seed"]), k), list(c["per_seed"].values()), "k.", markersize=4)
+        ax.set_xticks(x, [LABELS[a] for a in present], rotation=30, ha="right", fontsize=8)
+        ax.set_ylim(0, 1 if metric == "state_coverage" else np.log(rest.Args.num_skills))
+    save(maze_rows(table, draw)[0], path)
 
 
 def plot_curves(table, algos, path):
     """SC and MI against env steps, one row per maze: the mean over seeds, shaded its 95% bootstrap interval."""
-    fig, axes = plt.subplots(len(table), 2, figsize=(9, 2.6 * len(table)), squeeze=False, layout="constrained")
-    for row, (maze, per_algo) in zip(axes, table.items()):
-        for ax, metric, label in zip(row, ("state_coverage", "mutual_information"), ("SC", "MI (nats)")):
-            for algo in (a for a in algos if a in per_algo):
-                steps, points = np.array(per_algo[algo]["env_steps"]) / 1e6, per_algo[algo][metric]
-                colour = f"C{list(ALGOS).index(algo)}"
-                ax.plot(steps, [p["mean"] for p in points], color=colour, label=LABELS[algo], lw=1.2)
-                ax.fill_between(steps, [p["ci95"][0] for p in points], [p["ci95"][1] for p in points],
-                                color=colour, alpha=0.2, lw=0)
-            ax.set(xlabel="env steps (millions)", ylabel=label, title=f"{maze}: {label}")
+    def draw(ax, maze, metric, label):
+        for algo in (a for a in algos if a in table[maze]):
+            steps, points = np.array(table[maze][algo]["env_steps"]) / 1e6, table[maze][algo][metric]
+            band(ax, steps, points, f"C{list(ALGOS).index(algo)}", LABELS[algo])
+        ax.set(xlabel="env steps (millions)")
+    fig, axes = maze_rows(table, draw)
     axes[0][1].legend(fontsize=7, loc="lower right")
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
+    save(fig, path)
 
 
 def plot_maze_skills(maze, algos, seed, results, path):
     """Figure 4's left columns for one maze (a Maze): every algorithm's converged skills, 20 rollouts each."""
-    fig, axes = plt.subplots(1, len(algos), figsize=(3 * len(algos), 3.4), squeeze=False,
-                             layout="constrained")
+    fig, axes = plt.subplots(1, len(algos), figsize=(3 * len(algos), 3.4), squeeze=False, layout="constrained")
     for ax, algo in zip(axes[0], algos):
         result = results[algo]
         mazes.plot_skills(maze, converged_trajectories(result["run_dir"]), ax=ax,
                           title=f"{LABELS[algo]}\nSC {result['state_coverage_repeats'][0]:.2f}  "
                                 f"MI {result['mutual_information_repeats'][0]:.2f}")
     fig.suptitle(f"{maze.name}, seed {seed}: 10 skills x 20 rollouts", fontsize=10)
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
+    save(fig, path)
 
 
 def right_room_share(counts):
@@ -262,8 +339,7 @@ def right_room_share(counts):
 
 
 def position_counts(trajectories, bins):
-    positions = np.concatenate([path for skill in trajectories for path in skill])
-    cells = mazes.cells_of(positions, bins)
+    cells = mazes.cells_of(np.concatenate([path for skill in trajectories for path in skill]), bins)
     counts = np.zeros((bins, bins), np.int64)
     np.add.at(counts, (cells[:, 0], cells[:, 1]), 1)
     return counts
@@ -290,10 +366,8 @@ def exploration_degradation(seeds, path, name="navigation", kept=None):
             shares[f"{algo}_converged"][str(seed)] = dict(
                 cells_50=right_room_share(position_counts(trajectories, fine)),
                 cells_10=right_room_share(position_counts(trajectories, coarse)))
-            if seed == seeds[0]:
-                drawn[algo] = trajectories
-        if seed == seeds[0]:
-            drawn["visitation"] = visitation
+            drawn.setdefault(algo, trajectories)
+        drawn.setdefault("visitation", visitation)
     measured = sorted(int(seed) for seed in shares["rest_converged"])
     for key in shares:
         shares[key] = {str(s): shares[key][str(s)] for s in measured}
@@ -302,27 +376,25 @@ def exploration_degradation(seeds, path, name="navigation", kept=None):
     if measured[0] < seeds[0]:
         return shares
 
-    seed, first = seeds[0], str(seeds[0])
+    first = str(seeds[0])
     fig, axes = plt.subplots(1, 3, figsize=(10.5, 4.1), layout="constrained")
     visitation = drawn["visitation"]  # [skill, x cell, y cell]
-    colours = np.array([matplotlib.colors.to_rgb(f"C{i % 10}") for i in range(len(visitation))])
+    colours = np.array([to_rgb(f"C{i % 10}") for i in range(len(visitation))])
     total = visitation.sum(0)
     image = np.ones((fine, fine, 4))
     image[..., :3] = colours[visitation.argmax(0)]  # each cell in the colour of the skill that went there most
     image[..., 3] = np.where(total > 0, 0.3 + 0.7 * np.log1p(total) / np.log1p(total.max()), 0.0)
     axes[0].imshow(image.transpose(1, 0, 2), origin="lower", extent=(0, 1, 0, 1), interpolation="nearest")
-    panels = [("(a) DIAYN during training", [], shares["diayn_training"][first]),
-              ("(b) DIAYN converged", drawn["diayn"], shares["diayn_converged"][first]),
-              ("(c) ReST converged", drawn["rest"], shares["rest_converged"][first])]
-    for ax, (title, trajectories, share) in zip(axes, panels):
-        mazes.plot_skills("DoorMaze", trajectories, ax=ax,
-                          title=f"{title}\nright room: {share['cells_50']:.0%} of 50x50 cells, "
-                                f"{share['cells_10']:.0%} of 10x10")
+    panels = [("(a) DIAYN during training", [], "diayn_training"), ("(b) DIAYN converged", drawn["diayn"],
+              "diayn_converged"), ("(c) ReST converged", drawn["rest"], "rest_converged")]
+    for ax, (title, trajectories, key) in zip(axes, panels):
+        share = shares[key][first]
+        mazes.plot_skills("DoorMaze", trajectories, ax=ax, title=f"{title}\nright room: {share['cells_50']:.0%} of "
+                                                                 f"50x50 cells, {share['cells_10']:.0%} of 10x10")
         ax.title.set_fontsize(9)
-    fig.suptitle(f"DoorMaze, seed {seed}: (a) every training step, each cell in its most frequent skill's colour; "
+    fig.suptitle(f"DoorMaze, seed {first}: (a) every training step, each cell in its most frequent skill's colour; "
                  "(b), (c) 10 skills x 20 rollouts", fontsize=9)
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
+    save(fig, path)
     return shares
 
 
@@ -330,7 +402,7 @@ def exploration_degradation(seeds, path, name="navigation", kept=None):
 def main(args):
     start = time.time()
     try:
-        files = file_mazes(args.maze_files)
+        files = {maze.name: (path, maze) for path, maze in ((path, mazes.load_maze(path)) for path in args.maze_files)}
     except ValueError as error:
         print(f"navigation.py: error: --maze-files {error}", file=sys.stderr)
         sys.exit(2)
@@ -339,61 +411,43 @@ def main(args):
     jobs = [job(maze, algo, seed, args, files[maze][0] if maze in files else None)
             for seed in args.seeds for maze in layouts for algo in args.algos]
     print(f"{len(jobs)} runs of {args.total_timesteps:,} env steps, {runner.where(args)}", flush=True)
-    navigation = study(args)
+    navigation, prefix = study(args), "" if args.name == "navigation" else f"{args.name}_"
     with runner.holding(navigation.results):
         runs, failed = runner.run(navigation, jobs, args)
         report = dict(workers=args.workers, failed=failed,
                       reused=[dict(maze=r["maze"], algo=r["algo"], seed=r["seed"]) for r in runs if r["reused"]])
         table = aggregate(runs)
-        versions = sorted({run["rest_py"] for run in runs}, key=str)
-        if len(versions) > 1:
-            print(f"warning: the runs were started with {len(versions)} versions of rest.py (git blob ids, "
-                  f"None: not recorded): {versions}", file=sys.stderr)
-        prefix = "" if args.name == "navigation" else f"{args.name}_"
         if table:
             plot_metrics(table, args.algos, f"results/{args.name}.png")
             plot_curves(curves(runs), args.algos, f"results/{args.name}_curves.png")
-        first_seed = args.seeds[0]
         for maze in table:
-            finished = {r["algo"]: r for r in runs if r["maze"] == maze and r["seed"] == first_seed
+            finished = {r["algo"]: r for r in runs if r["maze"] == maze and r["seed"] == args.seeds[0]
                         and os.path.isfile(os.path.join(r["run_dir"], "checkpoint.pt"))}  # a fresh clone has none
-            algos = [a for a in args.algos if a in finished]
-            if algos:
-                plot_maze_skills(layouts[maze], algos, first_seed, finished, f"results/{prefix}{maze}.png")
+            if finished:
+                plot_maze_skills(layouts[maze], [a for a in args.algos if a in finished], args.seeds[0], finished,
+                                 f"results/{prefix}{maze}.png")
         done = {(r["maze"], r["algo"], r["seed"]) for r in runs}
         seeds = [s for s in args.seeds if all(("DoorMaze", algo, s) in done and os.path.isfile(os.path.join(
             run_dir("DoorMaze", algo, s, args.name), "training_visitation.npy")) for algo in ("diayn", "rest"))]
-        if seeds:
+        if seeds and not args.rest_args:  # Figure 1: the runs of rest.py's own settings
             previous = runner.read_results(navigation.results)
             kept = previous.get("exploration_degradation") if previous.get("total_timesteps") == \
                 args.total_timesteps else None
             report["exploration_degradation"] = exploration_degradation(
                 seeds, f"results/{prefix}exploration_degradation.png", args.name, kept=kept)
-        report["wall_seconds"] = time.time() - start
-        report = runner.finish(navigation, jobs, runs, **report)
+        report = runner.finish(navigation, jobs, runs, **report, wall_seconds=time.time() - start)
 
-    print(f"\n{'maze':<12}{'algorithm':<16}{'SC [95% interval]':>24}{'MI (nats) [95% interval]':>28}"
-          f"{'seeds':>6}{'P(ReST > it), SC':>18}")
-    for maze, per_algo in table.items():
-        for algo in args.algos:
-            if algo in per_algo:
-                sc, mi = per_algo[algo]["state_coverage"], per_algo[algo]["mutual_information"]
-                better = sc.get("rest_improvement_probability")
-                print(f"{maze:<12}{LABELS[algo]:<16}{sc['mean']:>8.3f} [{sc['ci95'][0]:.3f}, {sc['ci95'][1]:.3f}]"
-                      f"{mi['mean']:>12.3f} [{mi['ci95'][0]:.3f}, {mi['ci95'][1]:.3f}]{len(sc['per_seed']):>6}"
-                      + (f"{better:>18.2f}" if better is not None else ""))
+    if report["aggregates"]:
+        print("\n" + printed_tables(report))
     if "exploration_degradation" in report:
         shares = report["exploration_degradation"]  # drawn now, or kept from the file where the folders are gone
         drawn = [int(seed) for seed in shares["rest_converged"] if not seed.startswith("mean")]
-        print("\nDoorMaze right room (x > 0.5) visited, mean over seeds "
-              f"{drawn}, 50x50 / 10x10 cells: " + ", ".join(
-                  f"{key.replace('_', ' ')} {shares[key]['mean_cells_50']:.2f} / {shares[key]['mean_cells_10']:.2f}"
-                  for key in shares))
-    reused = sum(run["reused"] for run in runs)
-    print(f"\nwall time {report['wall_seconds']:.0f}s for {len(jobs)} runs ({reused} reused, {runner.where(args)}); "
-          f"the runs' training times sum to {report['train_seconds_total']:.0f}s")
-    print(f"wrote {navigation.results}, results/{args.name}.png, results/{args.name}_curves.png and the skill "
-          "figures")
+        print(f"\nDoorMaze right room (x > 0.5) visited, mean over seeds {drawn}, 50x50 / 10x10 cells: " + ", ".join(
+            f"{key.replace('_', ' ')} {shares[key]['mean_cells_50']:.2f} / {shares[key]['mean_cells_10']:.2f}"
+            for key in shares))
+    print(f"\nwall time {report['wall_seconds']:.0f}s for {len(jobs)} runs ({sum(r['reused'] for r in runs)} reused, "
+          f"{runner.where(args)}); the runs' training times sum to {report['train_seconds_total']:.0f}s")
+    print(f"wrote {navigation.results}, results/{args.name}.png, results/{args.name}_curves.png and the skill figures")
     runner.exit_if_failed(failed)
 
 

@@ -13,25 +13,21 @@ per-seed values, mean and 95% bootstrap interval over seeds, and CleanRL's figur
 return against env steps, per robot, with CleanRL's mean +- std at 1M steps).
 """
 
-import json
 import os
 import sys
 from dataclasses import dataclass
 from functools import partial
 from pathlib import Path
 
-import matplotlib
-
-matplotlib.use("Agg")  # files only, no display
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-import tyro  # noqa: E402
-from tensorboard.backend.event_processing.event_accumulator import EventAccumulator  # noqa: E402
+import numpy as np
+import tyro
+from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 from studies.plumbing import runner  # noqa: E402
-from studies.plumbing.stats import interval  # noqa: E402
+from studies.plumbing.figures import plt, save  # noqa: E402
+from studies.plumbing.stats import cell, interval  # noqa: E402
 
 CLEANRL_SETTINGS = ["--algo", "ppo", "--anneal-lr", "--num-envs", "1", "--num-steps", "2048",
                     "--num-minibatches", "32", "--update-epochs", "10"]
@@ -67,15 +63,12 @@ def job(env_id, seed, args):
 
 def entry_of(job, finished):
     """A run's line in RESULTS: what ran, its training return (the last 10 iterations') and evaluation return."""
-    with open(os.path.join(job.run_dir, "eval.json")) as f:
-        result = json.load(f)
+    result = runner.evaluation(job.run_dir)
     steps, returns = training_returns(job.run_dir)
     finite = [r for r in returns if np.isfinite(r)]  # an iteration in which no episode ended has none
-    return dict(job.key, rest_py=finished["rest_py"], command=" ".join(["python", "rest.py", *job.command[1:-4]]),
-                seconds=finished["seconds"], training_return=float(np.mean(finite[-10:])),
-                eval_return=float(result["episodic_return"][0]),
-                curve=dict(env_steps=steps, returns=[r if np.isfinite(r) else None for r in returns]),
-                **({"resumed": True} if finished.get("resumed") else {}))
+    return dict(job.key, **finished, command=" ".join(["python", "rest.py", *job.command[1:-4]]),
+                training_return=float(np.mean(finite[-10:])), eval_return=float(result["episodic_return"][0]),
+                curve=dict(env_steps=steps, returns=[r if np.isfinite(r) else None for r in returns]))
 
 
 def summarise(runs, args):
@@ -102,18 +95,17 @@ def report_of(runs, previous, args, **extra):
 
 def plot(runs, table, path):
     fig, axes = plt.subplots(1, len(table), figsize=(4.2 * len(table), 3.4), squeeze=False, layout="constrained")
-    for ax, (env_id, cell) in zip(axes[0], table.items()):
-        for run in (r for r in runs if r["env_id"] == env_id and r["seed"] in cell["seeds"]):
+    for ax, (env_id, robot) in zip(axes[0], table.items()):
+        for run in (r for r in runs if r["env_id"] == env_id and r["seed"] in robot["seeds"]):
             steps = np.array(run["curve"]["env_steps"]) / 1e6
             returns = np.array([np.nan if r is None else r for r in run["curve"]["returns"]])
             ax.plot(steps, returns, lw=0.8, label=f"seed {run['seed']}")
-        if cell["cleanrl"]:
-            mean, std = cell["cleanrl"]["mean"], cell["cleanrl"]["std"]
+        if robot["cleanrl"]:
+            mean, std = robot["cleanrl"]["mean"], robot["cleanrl"]["std"]
             ax.errorbar([1.0], [mean], [std], fmt="ks", ms=4, capsize=3, label="CleanRL, 1M steps")
         ax.set(xlabel="env steps (millions)", ylabel="training episodic return", title=env_id)
         ax.legend(fontsize=7)
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
+    save(fig, path)
 
 
 def main(args):
@@ -121,17 +113,13 @@ def main(args):
     check = runner.Study("ppo_check", RESULTS, entry_of, partial(report_of, args=args),
                          lambda entry: f"training return {entry['training_return']:.0f}, "
                                        f"evaluation {entry['eval_return']:.0f}")
-    with runner.holding(RESULTS):
-        runs, failed = runner.run(check, jobs, args)
-        report = runner.finish(check, jobs, runs, failed=failed)
+    runs, report = runner.conduct(check, jobs, args)
     plot(report["runs"], report["summary"], RESULTS[:-len(".json")] + ".png")
-    for env_id, cell in report["summary"].items():
-        train, evaluation = cell["training_return"], cell["eval_return"]
-        reference = f"; CleanRL {cell['cleanrl']['mean']} +- {cell['cleanrl']['std']}" if cell["cleanrl"] else ""
-        print(f"{env_id}: training return {train['mean']:.0f} [{train['ci95'][0]:.0f}, {train['ci95'][1]:.0f}], "
-              f"evaluation {evaluation['mean']:.0f} [{evaluation['ci95'][0]:.0f}, {evaluation['ci95'][1]:.0f}] "
-              f"over seeds {cell['seeds']}{reference}")
-    runner.exit_if_failed(failed)
+    for env_id, robot in report["summary"].items():
+        reference = f"; CleanRL {robot['cleanrl']['mean']} +- {robot['cleanrl']['std']}" if robot["cleanrl"] else ""
+        print(f"{env_id}: training return {cell(robot['training_return'], 0)}, evaluation "
+              f"{cell(robot['eval_return'], 0)} over seeds {robot['seeds']}{reference}")
+    runner.exit_if_failed(report["failed"])
 
 
 if __name__ == "__main__":

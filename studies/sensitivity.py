@@ -8,16 +8,11 @@ RND predictors are, at learning rate 3e-3 for 10 full-batch steps per update), o
     python studies/sensitivity.py --grids rest --alpha 0.1 1 10 --mazes DoorMaze
 
 The claim it tests: ReST's state coverage is above DIAYN's best setting across most of ReST's grid, not only at the
-defaults. It prints, per maze, the share of ReST's cells whose mean SC is above the mean SC of DIAYN's best cell,
-and the share above the upper end of that cell's 95% interval.
-
-Each run is `rest.py` in its own process, the navigation study's command with the cell's two flags (the same
-budget, evaluation and metrics as the navigation study; DIAYN with one shared network), in
-runs/sensitivity/<maze>/<algo>/<cell>/<seed> with its log in stdout.log there. In ./results:
-    sensitivity.json  every run, written as it finishes (maze, algorithm, its two values, seed, SC and MI of its 3
-                      evaluations, env steps, rest.py's blob id); per cell of this study the per-seed values (each
-                      the mean of the 3), their mean and 95% bootstrap interval over seeds; per maze the claim's shares
-    sensitivity.png   heat maps of every cell's mean: rows mazes, columns ReST SC, ReST MI, DIAYN SC, DIAYN MI
+defaults: per maze, the share of ReST's cells whose mean SC is above the mean SC of DIAYN's best cell, and the share
+above the upper end of that cell's 95% interval. Each run is the navigation study's command with the cell's two flags,
+in runs/sensitivity/<maze>/<algo>/<cell>/<seed>. In ./results: sensitivity.json (every run as it finishes; per cell
+the per-seed values, mean and 95% bootstrap interval; per maze the claim's shares) and sensitivity.png (heat maps of
+every cell's mean: rows mazes, columns ReST SC, ReST MI, DIAYN SC, DIAYN MI).
 """
 
 import os
@@ -28,24 +23,20 @@ from functools import partial
 from pathlib import Path
 from typing import Literal
 
-import matplotlib
-
-matplotlib.use("Agg")  # files only, no display
-import matplotlib.pyplot as plt
 import numpy as np
 import tyro
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 import rest  # noqa: E402
 import runs  # noqa: E402
 from studies import navigation  # noqa: E402
+from studies.navigation import METRICS  # noqa: E402
 from studies.plumbing import runner  # noqa: E402
-from studies.plumbing.stats import interval  # noqa: E402
+from studies.plumbing.figures import plt, save  # noqa: E402
+from studies.plumbing.stats import cell, fewer_seeds, markdown  # noqa: E402
 
 # Each grid's two settings, rows then columns, by rest.py's names; the grid runs the algorithm of that name.
 GRIDS = {"rest": ("alpha", "rnd_frequency"), "diayn": ("model_learning_rate", "model_steps")}
-METRICS = {"state_coverage": "SC", "mutual_information": "MI (nats)"}
 RESULTS = os.path.join("results", "sensitivity.json")
 
 
@@ -84,8 +75,8 @@ def spec_of(entry):
 
 def job(maze, grid, row_value, column_value, seed, args):
     row, column = GRIDS[grid]
-    cell = f"{row}_{row_value}__{column}_{column_value}"  # the values exactly: a reused folder is of this cell
-    directory = os.path.join("runs", "sensitivity", maze, grid, cell, str(seed))
+    cell_name = f"{row}_{row_value}__{column}_{column_value}"  # the values exactly: a reused folder is of this cell
+    directory = os.path.join("runs", "sensitivity", maze, grid, cell_name, str(seed))
     spec = dict(maze=maze, algo=grid, **{row: row_value, column: column_value}, seed=seed)
     flags = [flag for name, value in zip(GRIDS[grid], (row_value, column_value))
              for flag in ("--" + name.replace("_", "-"), str(value))]
@@ -96,7 +87,7 @@ def job(maze, grid, row_value, column_value, seed, args):
 
 def entry_of(job, finished):
     """A finished run's line in RESULTS: the cell, its SC and MI repeats, rest.py's blob id, its training time."""
-    result = navigation.read_eval(job.run_dir)
+    result = runner.evaluation(job.run_dir)
     return dict(job.key, env_steps=result["env_steps"], state_coverage_repeats=result["state_coverage_repeats"],
                 mutual_information_repeats=result["mutual_information_repeats"], rest_py=finished["rest_py"],
                 train_seconds=runs.training_seconds(job.run_dir), run_dir=job.run_dir)
@@ -116,22 +107,16 @@ def setting(grid, row_value, column_value, label=True):
 # ----------------------------------------------------------------------------- aggregation
 def aggregate(runs, args):
     """Per maze and grid, the cells of this study (its values and seeds, at its budget) that have runs: the two
-    values, and SC and MI as each seed's mean over its 3 evaluations (per_seed), their mean and 95% bootstrap
-    interval over the seeds."""
+    values, and SC and MI over seeds (navigation.over_seeds)."""
     table = {}
     for maze in args.mazes:
         for grid in args.grids:
-            row, column = GRIDS[grid]
             for values in cells(grid, args):
                 here = [r for r in runs if spec_of(r)[:4] == (maze, grid, *values) and r["seed"] in args.seeds
                         and r["total_timesteps"] == args.total_timesteps]
-                if not here:
-                    continue
-                cell = {row: values[0], column: values[1]}
-                for metric in METRICS:
-                    seeds = {str(r["seed"]): float(np.mean(r[f"{metric}_repeats"])) for r in here}
-                    cell[metric] = dict(interval(list(seeds.values())), per_seed=seeds)
-                table.setdefault(maze, {}).setdefault(grid, []).append(cell)
+                if here:
+                    table.setdefault(maze, {}).setdefault(grid, []).append(
+                        dict(zip(GRIDS[grid], values), **navigation.over_seeds(here)))
     return table
 
 
@@ -139,8 +124,8 @@ def claim(per_grid):
     """The claim on one maze's cells ({"rest": [...], "diayn": [...]} as aggregate gives them): DIAYN's best cell
     by mean SC, and the share of ReST's cells whose mean SC is above that cell's mean, and above its interval's
     upper end."""
-    best = max(per_grid["diayn"], key=lambda cell: cell["state_coverage"]["mean"])
-    ours = np.array([cell["state_coverage"]["mean"] for cell in per_grid["rest"]])
+    best = max(per_grid["diayn"], key=lambda c: c["state_coverage"]["mean"])
+    ours = np.array([c["state_coverage"]["mean"] for c in per_grid["rest"]])
     return dict(diayn_best=best, rest_cells=len(ours),
                 share_above_mean=float(np.mean(ours > best["state_coverage"]["mean"])),
                 share_above_upper=float(np.mean(ours > best["state_coverage"]["ci95"][1])))
@@ -163,6 +148,50 @@ def report_of(runs, previous, args, **extra):
                 **extra, runs=runs)
 
 
+# ----------------------------------------------------------------------------- tables (studies/tables.py prints them)
+def sensitivity_tables(report):
+    """Per maze and grid, its 3 x 3 cells as a table (rows the grid's first setting, columns its second), each cell
+    SC and MI with their intervals over seeds, the default setting's cell in bold; per maze the claim: how many of
+    ReST's cells have a mean SC above DIAYN's best cell's mean and above its interval's upper end."""
+    most = max(len(c["state_coverage"]["per_seed"]) for per_grid in report["cells"].values()
+               for grid_cells in per_grid.values() for c in grid_cells)
+    parts = []
+    for maze, per_grid in report["cells"].items():
+        for grid, grid_cells in per_grid.items():
+            spec = report["grids"][grid]
+            row, column = spec["rows"], spec["columns"]
+            found = {(c[row], c[column]): c for c in grid_cells}
+
+            def text(c, default):
+                numbers = "; ".join(cell(c[metric], 2) for metric in METRICS)
+                return (f"**{numbers}**" if default else numbers) + fewer_seeds(len(c["state_coverage"]["per_seed"]),
+                                                                                most)
+
+            default = rest.PRESETS["maze"][row], rest.PRESETS["maze"][column]
+            rows = [[f"{row} {r:g}"] + [text(found[r, k], (r, k) == default) if (r, k) in found else ""
+                                        for k in spec["column_values"]] for r in spec["row_values"]]
+            header = [f"{maze}, {navigation.LABELS[grid]}: SC; MI (nats)"] + [f"{column} {k:g}"
+                                                                              for k in spec["column_values"]]
+            parts.append(markdown(header, rows))
+        if maze in report["claim"]:
+            reading = report["claim"][maze]
+            best, count, sc = reading["diayn_best"], reading["rest_cells"], reading["diayn_best"]["state_coverage"]
+            where = ", ".join(f"{name} {best[name]:g}" for name in GRIDS["diayn"])
+            parts.append(f"{maze}: DIAYN's best cell ({where}) has SC {sc['mean']:.2f} [{sc['ci95'][0]:.2f}, "
+                         f"{sc['ci95'][1]:.2f}]; ReST's cells above its mean: "
+                         f"{round(reading['share_above_mean'] * count)} of {count}, above its upper end: "
+                         f"{round(reading['share_above_upper'] * count)} of {count}.")
+    return "\n\n".join(parts)
+
+
+def printed_tables(report):
+    """What `studies/tables.py sensitivity` prints: a line of the budget and seeds, then sensitivity_tables."""
+    seeds = sorted({int(seed) for per_grid in report["cells"].values() for grid_cells in per_grid.values()
+                    for c in grid_cells for seed in c["state_coverage"]["per_seed"]})  # those the cells are of
+    return f"{report['total_timesteps']:,} env steps, seeds {seeds}; bold: rest.py's maze default\n\n" + \
+        sensitivity_tables(report)
+
+
 # ----------------------------------------------------------------------------- figure
 def plot_heat_maps(table, args, path):
     """Rows: mazes; columns: each grid's SC and MI; every cell's mean over seeds as colour and number, on one scale
@@ -175,8 +204,8 @@ def plot_heat_maps(table, args, path):
             row, column = GRIDS[grid]
             row_values, column_values = getattr(args, row), getattr(args, column)
             means = np.full((len(row_values), len(column_values)), np.nan)
-            for cell in table.get(maze, {}).get(grid, []):
-                means[row_values.index(cell[row]), column_values.index(cell[column])] = cell[metric]["mean"]
+            for c in table.get(maze, {}).get(grid, []):
+                means[row_values.index(c[row]), column_values.index(c[column])] = c[metric]["mean"]
             top = 1.0 if metric == "state_coverage" else np.log(rest.Args.num_skills)
             ax.imshow(means, vmin=0, vmax=top, cmap="viridis", origin="lower", aspect="auto")
             for (i, j), value in np.ndenumerate(means):
@@ -192,8 +221,7 @@ def plot_heat_maps(table, args, path):
             ax.set(xlabel=column, ylabel=row, title=f"{maze}: {navigation.LABELS[grid]} {METRICS[metric]}")
     fig.suptitle(f"mean over seeds {list(args.seeds)}, {args.total_timesteps:,} env steps; red: rest.py's default",
                  fontsize=9)
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
+    save(fig, path)
 
 
 # ----------------------------------------------------------------------------- main
@@ -208,42 +236,20 @@ def main(args):
     jobs = [job(maze, grid, *values, seed, args) for seed in args.seeds for maze in args.mazes for grid in args.grids
             for values in cells(grid, args)]
     print(f"{len(jobs)} runs of {args.total_timesteps:,} env steps, {runner.where(args)}", flush=True)
-    sensitivity = study(args)
-    with runner.holding(RESULTS):
-        runs, failed = runner.run(sensitivity, jobs, args)
-        report = runner.finish(sensitivity, jobs, runs, wall_seconds=time.time() - start, failed=failed)
-    table = report["cells"]
-    if table:
-        plot_heat_maps(table, args, "results/sensitivity.png")
-
-    print(f"\n{'maze':<12}{'setting':<48}{'SC [95% interval]':>23}{'MI (nats) [95% interval]':>27}{'seeds':>6}")
-    for maze, per_grid in table.items():
-        for grid, grid_cells in per_grid.items():
-            for cell in grid_cells:
-                sc, mi = cell["state_coverage"], cell["mutual_information"]
-                print(f"{maze:<12}{setting(grid, *(cell[name] for name in GRIDS[grid])):<48}"
-                      f"{sc['mean']:>8.3f} [{sc['ci95'][0]:.3f}, {sc['ci95'][1]:.3f}]"
-                      f"{mi['mean']:>12.3f} [{mi['ci95'][0]:.3f}, {mi['ci95'][1]:.3f}]{len(sc['per_seed']):>6}")
-    print("\nThe claim: ReST's SC is above DIAYN's best setting across most of ReST's grid.")
+    runs, report = runner.conduct(study(args), jobs, args, lambda runs: dict(wall_seconds=time.time() - start))
+    if report["cells"]:
+        plot_heat_maps(report["cells"], args, "results/sensitivity.png")
+        print("\n" + printed_tables(report))
     for maze, reading in report["claim"].items():
-        best, count = reading["diayn_best"], reading["rest_cells"]
-        sc = best["state_coverage"]
-        above, above_upper = (round(reading[key] * count) for key in ("share_above_mean", "share_above_upper"))
-        verdict = ("holds, beyond DIAYN's interval" if above_upper > count / 2 else
-                   "holds on the means only, not beyond DIAYN's interval" if above > count / 2 else "does not hold")
-        where = setting("diayn", *(best[name] for name in GRIDS["diayn"]), label=False)
-        print(f"{maze}: DIAYN's best cell ({where}) has SC {sc['mean']:.3f} [{sc['ci95'][0]:.3f}, "
-              f"{sc['ci95'][1]:.3f}]; ReST's cells above its mean: {above} of {count} "
-              f"({reading['share_above_mean']:.0%}), above its upper end: {above_upper} of {count} "
-              f"({reading['share_above_upper']:.0%}); the claim {verdict}")
-    versions = report["rest_py_versions"]
-    if len(versions) > 1:
-        print(f"warning: the runs were started with {len(versions)} versions of rest.py (git blob ids, "
-              f"None: not recorded): {versions}", file=sys.stderr)
-    reused = sum(run["reused"] for run in runs)
-    print(f"\nwall time {report['wall_seconds']:.0f}s for {len(jobs)} runs ({reused} reused, {runner.where(args)}); "
-          "wrote results/sensitivity.json" + (", results/sensitivity.png" if table else ""))
-    runner.exit_if_failed(failed)
+        above, above_upper = (round(reading[key] * reading["rest_cells"])
+                              for key in ("share_above_mean", "share_above_upper"))
+        print(f"{maze}: the claim (ReST's SC above DIAYN's best setting across most of ReST's grid) " + (
+            "holds, beyond DIAYN's interval" if above_upper > reading["rest_cells"] / 2 else
+            "holds on the means only, not beyond DIAYN's interval" if above > reading["rest_cells"] / 2 else
+            "does not hold"))
+    print(f"\nwall time {report['wall_seconds']:.0f}s for {len(jobs)} runs ({sum(r['reused'] for r in runs)} reused, "
+          f"{runner.where(args)}); wrote {RESULTS}" + (", results/sensitivity.png" if report["cells"] else ""))
+    runner.exit_if_failed(report["failed"])
 
 
 if __name__ == "__main__":

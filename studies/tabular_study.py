@@ -20,16 +20,13 @@ import sys
 import time
 from pathlib import Path
 
-import matplotlib
-
-matplotlib.use("Agg")  # files only, no display
-import matplotlib.pyplot as plt
-from matplotlib.ticker import MaxNLocator
 import numpy as np
+from matplotlib.ticker import MaxNLocator
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 from gridworld import MOVES, GridWorld, actions_to_path, train_parallel, train_rest  # noqa: E402
+from studies.plumbing.figures import plt, save  # noqa: E402
 
 # Families of worlds: (name, rows, cols, num_skills, horizons, chance of a wall on each edge, start or None = random).
 FAMILIES = (
@@ -145,7 +142,7 @@ def main():
     figure.tight_layout()
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    figure.savefig(out, dpi=120)
+    save(figure, out, dpi=120)
     settings = {key: value for key, value in vars(args).items() if key != "out"}
     out.with_suffix(".json").write_text(json.dumps({"args": settings, "families": summaries}, indent=2) + "\n")
     print(f"saved {out} and {out.with_suffix('.json')}")

@@ -4,6 +4,8 @@ skills run as they run alone, the zero-learning baseline, and a tiny study that 
 import importlib.util
 import json
 import os
+import shutil
+import subprocess
 
 import numpy as np
 import pytest
@@ -14,7 +16,7 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 spec = importlib.util.spec_from_file_location("downstream", os.path.join(ROOT, "studies", "downstream.py"))
 downstream = importlib.util.module_from_spec(spec)
 spec.loader.exec_module(downstream)
-mazes, rest = downstream.mazes, downstream.rest
+mazes, rest, runner = downstream.mazes, downstream.rest, downstream.runner
 
 DOOR = mazes.MAZES["DoorMaze"]
 FAR = (0.95, 0.95)  # further from DoorMaze's start (0.25, 0.5) than 7 steps of at most 0.1 reach
@@ -141,13 +143,14 @@ def without_times(entries):
 
 
 def test_a_killed_study_keeps_its_finished_entries_and_goes_on_to_the_same_results(tiny_run, tmp_path, monkeypatch):
-    """The study: each method x seed is written as it finishes; --skip-existing reuses those, computes the rest."""
+    """The study: each method x seed is a runner job, written as it finishes with the rest.py that trained it, two at
+    a time with --workers 2; --skip-existing reuses those, computes the rest, and trains again an entry without its
+    rest.py (an older study's)."""
     flags = ["--runs", f"tiny={tiny_run}", "--seeds", "1", "--total-timesteps", "600", "--num-envs", "8",
              "--controller-steps", "3", "--flat-steps", "25", "--eval-every", "300"]
-    args = tyro.cli(downstream.Args, args=flags)
     (tmp_path / "through").mkdir()
     monkeypatch.chdir(tmp_path / "through")
-    downstream.main(args)
+    downstream.main(tyro.cli(downstream.Args, args=flags + ["--workers", "2"]))
     through = read("results/downstream_DoorMaze.json")
     assert os.path.getsize("results/downstream_DoorMaze.png") > 0
     assert set(through["entries"]) == {"tiny/1", "untrained/1", "flat/1"}
@@ -156,27 +159,34 @@ def test_a_killed_study_keeps_its_finished_entries_and_goes_on_to_the_same_resul
         iteration = 8 * (25 if entry["method"] == "flat" else 3 * 10)  # at most this many env steps
         assert 600 <= entry["env_steps"] < 600 + iteration and [p["env_steps"] for p in entry["curve"]][0] == 0
         assert len(entry["curve"]) == 3 and 0 <= entry["success"] <= 1 and entry["far_success"] is None
-    assert 0 <= through["entries"]["tiny/1"]["any_skill_success"] <= 1
+        assert entry["rest_py"] == runner.rest_version()
+    assert 0 <= through["entries"]["tiny/1"]["any_skill_success"] <= 1 and through["failed"] == []
 
-    run_method, calls = downstream.run_method, []
+    train, calls = subprocess.run, []
 
-    def killed_at_flat(method, *others):
-        calls.append(method)
-        if method == "flat" and len(calls) == 3:
+    def killed_at_flat(command, **kwargs):  # each job's process, the third one killed
+        calls.append(command[command.index("--one-run") + 2])
+        if calls[-1] == "flat" and len(calls) == 3:
             raise KeyboardInterrupt
-        return run_method(method, *others)
-    monkeypatch.setattr(downstream, "run_method", killed_at_flat)
+        return train(command, **kwargs)
+    monkeypatch.setattr(runner.subprocess, "run", killed_at_flat)
     (tmp_path / "killed").mkdir()
     monkeypatch.chdir(tmp_path / "killed")
     with pytest.raises(KeyboardInterrupt):
-        downstream.main(args)
+        downstream.main(tyro.cli(downstream.Args, args=flags + ["--workers", "1"]))
     assert set(read("results/downstream_DoorMaze.json")["entries"]) == {"tiny/1", "untrained/1"}
     downstream.main(tyro.cli(downstream.Args, args=flags + ["--skip-existing"]))
     assert calls == ["tiny", "untrained", "flat", "flat"]
     resumed = read("results/downstream_DoorMaze.json")
     assert without_times(resumed["entries"]) == without_times(through["entries"])
-    downstream.main(tyro.cli(downstream.Args, args=flags + ["--skip-existing", "--k", "5"]))  # other settings
-    assert calls[4:] == ["tiny", "untrained", "flat"]
+    del resumed["entries"]["untrained/1"]["rest_py"]  # as an older study recorded it, in a fresh clone
+    with open("results/downstream_DoorMaze.json", "w") as f:
+        json.dump(resumed, f)
+    shutil.rmtree(os.path.join("runs", "downstream", "DoorMaze", "untrained"))
+    downstream.main(tyro.cli(downstream.Args, args=flags + ["--skip-existing"]))
+    assert calls[4:] == ["untrained"]
+    downstream.main(tyro.cli(downstream.Args, args=flags + ["--skip-existing", "--k", "5", "--workers", "1"]))
+    assert calls[5:] == ["tiny", "untrained", "flat"]  # other settings: trained again
 
 
 def test_navigation_skills_are_trained_where_missing_recorded_and_then_reused(tmp_path, monkeypatch, capsys):

@@ -96,7 +96,7 @@ def test_a_finished_run_folder_of_this_code_is_reused_and_any_other_run_starts_a
 
     monkeypatch.setattr(subprocess, "run", fake_rest)  # the study runs rest.py through it
     monkeypatch.setattr(navigation, "entry_of", lambda job, finished: dict(  # what the run's entry is made of
-        job.key, **navigation.read_eval(job.run_dir), rest_py=finished["rest_py"], state_coverage=0.5,
+        job.key, **runner.evaluation(job.run_dir), rest_py=finished["rest_py"], state_coverage=0.5,
         mutual_information=1.0))
     monkeypatch.setattr(navigation, "report_of", lambda runs, previous, args, **extra: dict(runs=runs))
     finished = navigation.Args(total_timesteps=6400, skip_existing=True)
@@ -316,3 +316,36 @@ def test_a_study_stopped_in_the_middle_of_a_run_goes_on_from_its_checkpoint_to_t
     Path(directory, "checkpoint.pt").write_bytes(b"")
     assert runner.start_or_resume(command + ["--alpha", "3"], directory, True) == command + ["--alpha", "3"]
     assert os.listdir(directory) == ["study_command.json"]
+
+
+def test_further_rest_py_flags_are_other_runs_recorded_with_them_in_folders_of_their_own(tmp_path, monkeypatch):
+    """--rest-args (the authors' RND, for one) reach every run's rest.py; its entries record them, its runs train in
+    folders of their own, and in one results file the runs without flags and those with them never stand for each
+    other: each --skip-existing reuses only its own, and each report aggregates only its own."""
+    monkeypatch.chdir(tmp_path)
+    plain = navigation.Args(mazes=("DoorMaze",), algos=("rest",), seeds=(1,), total_timesteps=38400, workers=1,
+                            skip_existing=True)
+    flagged = navigation.Args(**{**vars(plain), "rest_args": "--rnd-target authors --model-hidden 32"})
+    navigation.main(plain)
+    navigation.main(flagged)
+    with open(tmp_path / "results" / "navigation.json") as f:
+        report = json.load(f)
+    by_flags = {r.get("rest_args"): r for r in report["runs"]}
+    assert set(by_flags) == {None, "--rnd-target authors --model-hidden 32"} and report["rest_args"] == flagged.rest_args
+    folder = by_flags[flagged.rest_args]["run_dir"]
+    assert folder != by_flags[None]["run_dir"] and folder.startswith(os.path.join("runs", "navigation", "DoorMaze"))
+    with open(os.path.join(folder, "eval.json")) as f:
+        assert json.load(f)["code_paths"]["fixed"]
+    args, _, _ = navigation.rest.load_run(folder)
+    assert (args.rnd_target, args.model_hidden) == ("authors", 32)
+    assert by_flags[None]["state_coverage_repeats"] != by_flags[flagged.rest_args]["state_coverage_repeats"]
+    assert report["aggregates"]["DoorMaze"]["rest"]["state_coverage"]["per_seed"]["1"] == pytest.approx(
+        np.mean(by_flags[flagged.rest_args]["state_coverage_repeats"]))
+    started = {r["run_dir"]: os.path.getmtime(os.path.join(r["run_dir"], "eval.json")) for r in report["runs"]}
+    navigation.main(plain)  # both recorded: nothing trains again, and the plain report is of the plain run
+    assert {d: os.path.getmtime(os.path.join(d, "eval.json")) for d in started} == started
+    with open(tmp_path / "results" / "navigation.json") as f:
+        again = json.load(f)
+    assert "rest_args" not in again and len(again["runs"]) == 2
+    assert again["aggregates"]["DoorMaze"]["rest"]["state_coverage"]["per_seed"]["1"] == pytest.approx(
+        np.mean(by_flags[None]["state_coverage_repeats"]))

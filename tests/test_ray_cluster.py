@@ -6,7 +6,6 @@ addresses: Ray would replace 127.0.0.1 by the machine's outward address), one CP
 temporary folder; they stop both nodes by process id (never `ray stop`, which ends every Ray process here)."""
 
 import contextlib
-import importlib.util
 import io
 import json
 import os
@@ -19,7 +18,7 @@ import time
 from pathlib import Path
 
 import pytest
-from processes import free_port, stop
+from processes import free_port, load_study, stop
 
 ray = pytest.importorskip("ray")  # the extra: requirements-ray.txt (`make test` installs it)
 
@@ -32,14 +31,7 @@ LOCOMOTION = ["--env-ids", "Hopper-v4", "--algos", "rest", "--seeds", "1", "--to
               "--update-epochs 2 --model-steps 3 --epochs-per-skill 1"]
 
 
-def load(name):
-    spec = importlib.util.spec_from_file_location(name, ROOT / "studies" / f"{name}.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
-
-
-navigation = load("navigation")
+navigation, locomotion = load_study("navigation"), load_study("locomotion")
 from studies.plumbing import cluster as ray_tasks  # noqa: E402
 
 
@@ -163,7 +155,8 @@ def test_a_locomotion_study_on_ray_writes_what_the_local_study_writes(cluster, t
     assert local.returncode == 0, local.stdout + local.stderr
     remote = study("locomotion.py", LOCOMOTION, tmp_path / "ray", cluster)
     assert remote.returncode == 0, remote.stdout + remote.stderr
-    folders = [tmp_path / where / "runs" / "locomotion" / "Hopper-v4" / "rest" / "1" for where in ("local", "ray")]
+    folder = locomotion.run_dir("Hopper-v4", "rest", 1, LOCOMOTION[-1].split("=", 1)[1])  # its --rest-args' folder
+    folders = [tmp_path / where / folder for where in ("local", "ray")]
     assert (folders[0] / "eval.json").read_bytes() == (folders[1] / "eval.json").read_bytes()
     assert (folders[1] / "x_position.png").stat().st_size > 0
     assert (tmp_path / "ray" / "results" / "checkpoints" / "Hopper-v4__rest" / "checkpoint.pt").stat().st_size > 0

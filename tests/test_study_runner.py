@@ -4,7 +4,6 @@ process holds left alone, and reuse of a recorded run only by the rest.py that t
 equivalent)."""
 
 import fcntl
-import importlib.util
 import json
 import os
 import shutil
@@ -17,19 +16,13 @@ import pytest
 import torch
 
 from cli import refused
+from processes import load_study
 from studies.plumbing import runner
 
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def load(name):
-    spec = importlib.util.spec_from_file_location(name, ROOT / "studies" / f"{name}.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
-
-
-navigation = load("navigation")
+navigation = load_study("navigation")
 
 
 def fake_rest(launched, code=0):
@@ -83,7 +76,7 @@ def test_a_results_file_that_is_not_one_stops_the_study_before_anything_trains(t
                                                                              skip_existing):
     """A truncated results file: one line naming it and exit status 2, with or without --skip-existing, before any
     run starts."""
-    module = load(name)
+    module = load_study(name)
     path = {"locomotion": "locomotion.json", "halfcheetah": "halfcheetah.json", "ppo_check": "ppo_check.json",
             "sensitivity": "sensitivity.json", "navigation": "navigation.json",
             "downstream": "downstream_DoorMaze.json"}[name]

@@ -1,11 +1,12 @@
-"""Tests of studies/tables.py: the Markdown tables the README and docs take from the results files."""
+"""Tests of the studies' Markdown tables, which studies/tables.py prints: the tables the README and docs take from the
+results files."""
 
 import json
 import os
 import subprocess
 import sys
 
-from studies import navigation, tables
+from studies import halfcheetah, locomotion, navigation, sensitivity
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
@@ -29,7 +30,7 @@ def navigation_report():
 
 
 def test_navigation_table_has_algorithms_as_rows_mazes_in_the_paper_s_order_and_the_best_mean_in_bold():
-    text = tables.navigation_table(navigation_report(), "state_coverage")
+    text = navigation.navigation_table(navigation_report(), "state_coverage")
     lines = text.splitlines()
     assert lines[0] == "| SC | DoorMaze | 9RoomMaze |"  # the paper's maze order, not the file's
     rest_row, diayn_row = lines[2].split(" | "), lines[3].split(" | ")
@@ -39,12 +40,12 @@ def test_navigation_table_has_algorithms_as_rows_mazes_in_the_paper_s_order_and_
     assert rest_row[2] == f"**0.70** [{low:.2f}, {high:.2f}] |"  # 0.70 > DIAYN's 0.50
     assert diayn_row[1] == "**0.50** [0.50, 0.50] (1 seed)"  # fewer seeds than the other cells: said
     assert diayn_row[2].startswith("0.50 [") and "seed" not in diayn_row[2]
-    mi = tables.navigation_table(navigation_report(), "mutual_information").splitlines()
+    mi = navigation.navigation_table(navigation_report(), "mutual_information").splitlines()
     assert mi[3].split(" | ")[2].startswith("**2.10**")  # in MI DIAYN is the best
 
 
 def test_improvement_table_gives_the_share_of_seed_pairs_rest_wins():
-    lines = tables.improvement_table(navigation_report()).splitlines()
+    lines = navigation.improvement_table(navigation_report()).splitlines()
     assert lines[0] == "| P(ReST > it), SC / MI | DoorMaze | 9RoomMaze |"
     # SC: 0.6 > 0.3, 0.6 < 0.7, 0.8 > 0.3, 0.8 > 0.7 -> 3/4; MI: ReST lower in every pair -> 0
     assert lines[2] == "| DIAYN |  | 0.75 / 0.00 |"
@@ -71,7 +72,7 @@ def test_budget_table_puts_both_budgets_side_by_side_on_the_longer_study_s_seeds
                  dict(fake_run("9RoomMaze", "diayn", 2, 0.6, 2.2), total_timesteps=5000),
                  dict(fake_run("DoorMaze", "rest", 1, 0.5, 1.0), total_timesteps=5000)]
     long = dict(total_timesteps=5000, aggregates=navigation.aggregate(long_runs), runs=long_runs)
-    lines = tables.budget_table(long, short, "state_coverage").splitlines()
+    lines = navigation.budget_table(long, short, "state_coverage").splitlines()
     assert lines[0] == "| SC | DoorMaze, 0.001M | DoorMaze, 0.005M | 9RoomMaze, 0.001M | 9RoomMaze, 0.005M |"
     rest_row, diayn_row = (line.split(" | ") for line in lines[2:])
     assert rest_row[1] == ""  # no ReST run of DoorMaze at the short budget
@@ -101,10 +102,10 @@ def test_locomotion_table_reads_the_shipped_results_file():
     first = report["summaries"][0]
     assert (first["total_timesteps"], first["rest_args"]) == (1_000_000, "")
     summary = first["summary"]
-    lines = tables.locomotion_table(summary).splitlines()
+    lines = locomotion.locomotion_table(summary).splitlines()
     cells = sum(len(per_algo) for per_algo in summary.values())
     assert len(lines) == 2 + cells and "x-y coverage" not in lines[0]
-    printed = tables.locomotion_tables(report)
+    printed = locomotion.locomotion_tables(report)
     assert printed.startswith("1,000,000 env steps\n\n" + "\n".join(lines))
     assert printed.count("env steps\n\n| robot |") == len(report["summaries"])
     hopper = summary["Hopper-v4"]["rest"]
@@ -126,8 +127,8 @@ def test_the_readme_s_and_docs_navigation_tables_are_the_shipped_results_file_s(
     def cells(table):  # the header and every row's cells but the label
         return [line.split(" | ")[1:] for line in table.strip().splitlines() if not line.startswith("|---")]
 
-    sc, mi = (tables.navigation_table(report, metric) for metric in ("state_coverage", "mutual_information"))
-    improvement = tables.improvement_table(report)
+    sc, mi = (navigation.navigation_table(report, metric) for metric in ("state_coverage", "mutual_information"))
+    improvement = navigation.improvement_table(report)
     with open(os.path.join(ROOT, "README.md")) as f:
         assert cells(table_in(f.read(), "| SC | DoorMaze")) == cells(sc)
     with open(os.path.join(ROOT, "docs", "results.md")) as f:
@@ -148,7 +149,7 @@ def test_halfcheetah_table_names_what_each_arm_changes_and_puts_its_controls_bel
                       controls={"rest": summary(25.0), "diayn": summary(27.0)}),
         "budget": dict(arms={"diayn_3M": summary(40.0, seeds=(1,))}, control_env="HalfCheetah-v4",
                        controls={"diayn": summary(26.0, seeds=(1,))})})
-    lines = tables.halfcheetah_table(report).splitlines()
+    lines = halfcheetah.halfcheetah_table(report).splitlines()
     assert lines[0].startswith("| test | arm | robot | x coverage (cells) |")
     assert lines[2] == "| alpha | ReST --alpha 100 | HalfCheetah-v4 | 30.0 [29.0, 31.0] | 7.50 [29.00, 31.00] | " \
                        "3 / 1 / 16 | 1, 2 |"
@@ -166,8 +167,6 @@ def test_sensitivity_tables_lay_each_grid_out_as_rows_by_columns_with_the_defaul
     """Per maze and grid a table: rows the first setting, columns the second, each cell SC; MI with intervals, rest.py's
     maze default in bold, a cell of fewer seeds says so; below the maze, the claim's counts (ReST's cells above DIAYN's
     best cell's mean and its upper end)."""
-    from studies import sensitivity
-
     def run(algo, row, column, seed, sc):
         names = sensitivity.GRIDS[algo]
         return {"maze": "DoorMaze", "algo": algo, names[0]: row, names[1]: column, "seed": seed,
@@ -181,7 +180,7 @@ def test_sensitivity_tables_lay_each_grid_out_as_rows_by_columns_with_the_defaul
                             model_learning_rate=(3e-3,), model_steps=(10, 30), seeds=(1, 2), total_timesteps=1000)
     monkeypatch.chdir(tmp_path)
     report = sensitivity.report_of(runs, {}, args)
-    parts = tables.sensitivity_tables(report).split("\n\n")
+    parts = sensitivity.sensitivity_tables(report).split("\n\n")
     assert len(parts) == 3  # ReST's grid, DIAYN's grid, the claim
     rest_lines, diayn_lines = parts[0].splitlines(), parts[1].splitlines()
     assert rest_lines[0] == "| DoorMaze, ReST: SC; MI (nats) | rnd_frequency 3 | rnd_frequency 10 |"
@@ -199,7 +198,7 @@ def test_the_docs_halfcheetah_table_is_the_shipped_results_file_s():
     """docs/results.md's table of the HalfCheetah tests is what `python studies/tables.py halfcheetah` prints from
     results/halfcheetah.json, row for row."""
     with open(os.path.join(ROOT, "results", "halfcheetah.json")) as f:
-        printed = tables.halfcheetah_table(json.load(f))
+        printed = halfcheetah.halfcheetah_table(json.load(f))
     with open(os.path.join(ROOT, "docs", "results.md")) as f:
         docs = f.read()
     assert table_in(docs, printed.splitlines()[0]) == printed
@@ -209,7 +208,7 @@ def test_the_docs_sensitivity_tables_are_the_shipped_results_file_s():
     """docs/results.md's grids and claim lines of the sensitivity study are what `python studies/tables.py
     sensitivity` prints from results/sensitivity.json."""
     with open(os.path.join(ROOT, "results", "sensitivity.json")) as f:
-        parts = tables.sensitivity_tables(json.load(f)).split("\n\n")
+        parts = sensitivity.sensitivity_tables(json.load(f)).split("\n\n")
     with open(os.path.join(ROOT, "docs", "results.md")) as f:
         docs = f.read()
     for part in parts:
@@ -227,8 +226,8 @@ def test_the_docs_10m_tables_are_the_shipped_results_files():
         long = json.load(f)
     with open(os.path.join(ROOT, "results", "navigation.json")) as f:
         short = json.load(f)
-    printed = [tables.budget_table(long, short, metric) for metric in ("state_coverage", "mutual_information")]
-    printed.append(tables.improvement_table(long))
+    printed = [navigation.budget_table(long, short, metric) for metric in ("state_coverage", "mutual_information")]
+    printed.append(navigation.improvement_table(long))
     with open(os.path.join(ROOT, "docs", "results.md")) as f:
         docs = f.read()
     for table in printed:

@@ -1,17 +1,9 @@
-"""What every study needs, so that a study declares only what is its own (studies/README.md).
+"""What every study needs, so that a study declares only what is its own; studies/README.md says what it guarantees.
 
-A study is a list of jobs, each one training run: `python rest.py ...` (or studies/variants.py) in its own process
-and its own run folder. The runner trains them, `--workers` at a time or as tasks on a Ray cluster
-(`--ray-address`, studies/plumbing/cluster.py), prints each job's status line as it ends, names every failed one,
-and records each finished run in the study's results file at once, so that a stopped study loses nothing:
-
-- one study at a time per results file: a second one waits, saying so in one line, until the first has ended;
-- a results file that is not one (truncated, not JSON) stops the study before anything trains: one line, exit 2;
-- every write re-reads the file under its lock and replaces only the entries of the same run, atomically;
-- with --skip-existing a recorded entry (or a finished run folder) is reused only when it was trained by this
-  rest.py, or by one that benchmarks/equivalent.json declares to train the same numbers; a run a stopped study left
-  unfinished goes on from its last checkpoint (rest.py --resume); every other run starts afresh;
-- a run folder that another process holds (rest.py locks its run folder) is never emptied: that job fails.
+A study is a list of jobs, each one training run: `python rest.py ...` (or another script) in its own process and its
+own run folder. The runner trains them, `--workers` at a time or as tasks on a Ray cluster (`--ray-address`,
+studies/plumbing/cluster.py), prints each job's status line as it ends, names every failed one, and records each
+finished run in the study's results file at once, under the file's lock.
 """
 
 import contextlib
@@ -90,6 +82,10 @@ class Study:
     checkpoint is there)"""
     recorded: Callable = lambda entry: True
     """which entries of the file this study reads (an older study's entries lacking a field: dropped)"""
+    listed: Callable = lambda report: report.get("runs", [])
+    """the entries of the results file's content (downstream: the values of its `entries`)"""
+    before: Callable = lambda job: True
+    """before(job) -> whether the job can train, once what it needs is there (downstream: the run of its skills)"""
 
 
 # ----------------------------------------------------------------------------- which code trained a run
@@ -163,7 +159,7 @@ def read_results(path, script=None):
 
 def saved_entries(study):
     """The entries in the study's results file so far (each written as soon as its run finished)."""
-    return [e for e in read_results(study.results).get("runs", []) if study.recorded(e)]
+    return [e for e in study.listed(read_results(study.results)) if study.recorded(e)]
 
 
 def is_run(entry, job):
@@ -197,11 +193,24 @@ def record(study, job, entry):
 
 def finish(study, jobs, runs, **extra):
     """The study's end: the results file with this study's finished runs (run's) and the runs of
-    other jobs recorded before (a failed job's older entry is not kept), with `extra`; its content."""
+    other jobs recorded before (a failed job's older entry is not kept), with `extra`; its content. A warning where
+    its entries were trained by several rest.py."""
     with holding(study.results), _writing:
         others = [e for e in saved_entries(study) if not any(is_run(e, job) for job in jobs)]
-        return write(study, others + [{k: v for k, v in r.items() if k != "reused"} for r in runs],
-                     read_results(study.results), **extra)
+        report = write(study, others + [{k: v for k, v in r.items() if k != "reused"} for r in runs],
+                       read_results(study.results), **extra)
+    if len(report["rest_py_versions"]) > 1:
+        print(f"warning: the runs were trained by {len(report['rest_py_versions'])} versions of rest.py (git blob ids, "
+              f"None: not recorded): {report['rest_py_versions']}", file=sys.stderr)
+    return report
+
+
+def conduct(study, jobs, options, extra=lambda runs: {}):
+    """A study's training, holding its results file: every job trained or reused, then the file's end with the failed
+    jobs and extra(runs). Returns the finished jobs' entries (runner.run's) and the file's content."""
+    with holding(study.results):
+        runs, failed = run(study, jobs, options)
+        return runs, finish(study, jobs, runs, failed=failed, **extra(runs))
 
 
 # ----------------------------------------------------------------------------- one run
@@ -237,6 +246,17 @@ def read_json(path):
         return json.load(f)
 
 
+def evaluation(run_dir):
+    """A finished run's final evaluation: its eval.json."""
+    return read_json(os.path.join(run_dir, "eval.json"))
+
+
+def entry_of(study, job, finished):
+    """study.entry of a finished run, with the numerical code paths it ran on (its eval.json's `code_paths`)."""
+    entry, result = study.entry(job, finished), evaluation(job.run_dir) or {}
+    return dict(entry, code_paths=result["code_paths"]) if "code_paths" in result else entry
+
+
 def finished_folder(job):
     """Its finished.json where the job's run folder holds a finished run of its command trained by this code."""
     started, finished = read_json(os.path.join(job.run_dir, STARTED)), read_json(os.path.join(job.run_dir, FINISHED))
@@ -256,7 +276,7 @@ def ended(study, job, code, seconds, resumed=False, recording=True):
                     **({"resumed": True} if resumed else {}))
     with open(os.path.join(job.run_dir, FINISHED), "w") as f:
         json.dump(finished, f)
-    entry = study.entry(job, finished)
+    entry = entry_of(study, job, finished)
     if recording:
         record(study, job, entry)
     return entry
@@ -273,7 +293,8 @@ def start(job, resume):
 def train(study, job, resume, recording=True):
     """Train one job in a child process (one torch thread), its output added to its stdout.log: its entry (recorded
     unless not `recording`) or None."""
-    started, command = time.time(), start(job, resume)
+    started = time.time()
+    command = start(job, resume) if study.before(job) else None
     if command is None:
         return None
     with open(os.path.join(job.run_dir, "stdout.log"), "a") as log:
@@ -298,7 +319,7 @@ def reusable_entries(study, jobs, options):
             entry, stale = None, stale + 1
         finished = finished_folder(job) if entry is None and options.skip_existing else None
         if finished is not None:
-            entry = study.entry(job, finished)
+            entry = entry_of(study, job, finished)
             record(study, job, entry)
         found.append(entry)
     if stale:
@@ -334,7 +355,7 @@ def on_ray(study, jobs, options):
     """--ray-address: every job a Ray task (studies/plumbing/cluster.py), started afresh, its files written back into
     its run folder; a run Ray lost is named and None."""
     from studies.plumbing import cluster
-    commands = {id(job): start(job, False) for job in jobs}
+    commands = {id(job): start(job, False) if study.before(job) else None for job in jobs}
     sent = [job for job in jobs if commands[id(job)] is not None]
     trained = {id(job): None for job in jobs}
     runs = [(job.run_dir, commands[id(job)]) for job in sent]

@@ -1,5 +1,5 @@
 """Interval estimates over seeds, as rliable-style reporting does: the mean with a 95% percentile-bootstrap
-confidence interval, and the probability of improvement of one algorithm over another."""
+confidence interval, the probability of improvement of one algorithm over another, and their Markdown cells."""
 
 import numpy as np
 
@@ -29,3 +29,21 @@ def interval(values):
     """The JSON form of bootstrap_ci: per-seed values, mean and its 95% interval."""
     mean, low, high = bootstrap_ci(values)
     return dict(per_seed=[float(v) for v in values], mean=mean, ci95=[low, high])
+
+
+# ----------------------------------------------------------------------------- the tables' cells
+def cell(stats, digits, best=False):
+    """An interval as a table shows it, `mean [low, high]`, the mean in bold where it is the best of its column."""
+    low, high = stats["ci95"]
+    mean = f"{stats['mean']:.{digits}f}"
+    return f"{f'**{mean}**' if best else mean} [{low:.{digits}f}, {high:.{digits}f}]"
+
+
+def fewer_seeds(seeds, most):
+    """What a cell of fewer seeds than its table's most (a study under way) adds: how many it has."""
+    return f" ({seeds} seed{'s' * (seeds > 1)})" if seeds < most else ""
+
+
+def markdown(header, rows):
+    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    return "\n".join(lines + ["| " + " | ".join(row) + " |" for row in rows])
