@@ -4,18 +4,20 @@
 
 The notebook is recognised by its title (the first line of its first cell), so a renamed copy grades too. It runs
 top to bottom in a fresh python3 kernel started in notebooks/, with REST_NOTEBOOK_BUDGET=small unless --budget
-says otherwise, and errors allowed (a wrong answer's own check cell fails; the run goes on). Right after each
-answer cell (first line `# Answer: exercise ...`) the grader runs its checks of that exercise, each in a copy of
-the kernel's namespace, so that a check never changes the student's variables. A check looks at what the
-student's code computes: a function is called on fresh random inputs and compared with rest.py's, gridworld.py's
-or mazes.py's own; a number is compared with what the student's own run gives, never with a stored output, so a
-mark does not depend on the CPU. Each part is worth one mark; the notebook's own check cells are hints only.
+says otherwise, its figures written to a temporary folder, and errors allowed (a wrong answer's own check cell
+fails; the run goes on). Right after each answer cell (first line `# Answer: exercise ...`) the grader runs its
+checks of that exercise, each in a copy of the kernel's namespace, so that a check never changes the student's
+variables. A check looks at what the student's code computes: a function is called on fresh random inputs and
+compared with rest.py's, gridworld.py's or mazes.py's own; a number is compared with what the student's own run
+gives, never with a stored output, so a mark does not depend on the CPU. Each part is worth one mark; the
+notebook's own check cells are hints only, and the exercises that are predictions (01's 4a and 4c) have no check.
 """
 
 import argparse
 import os
 import secrets
 import sys
+import tempfile
 from pathlib import Path
 
 import nbformat
@@ -84,31 +86,65 @@ finally:
     mazes.mutual_information = reference
 """
 
+# The parallel (PARADIGM "parallel") or the recurrent ("rest") paradigm of gridworld.py as the student wrote it, on
+# fresh random worlds of every family of studies/tabular_study.py, against gridworld's own; the student's functions
+# may not call gridworld's paradigms. PART: "a" one round (and for parallel, Eq. 3's reward), "b" the whole of it.
+PARADIGM_CHECK = """
+import numpy as np
+import gridworld
+from studies.tabular_study import FAMILIES, cases
+
+
+def as_paths(paths):
+    return tuple(tuple(int(state) for state in path) for path in paths)
+
+
+def forbidden(*args, **kwargs):
+    raise AssertionError("the answer calls gridworld's own paradigm")
+
+
+rng = np.random.default_rng()  # worlds and first rollouts the student has not seen
+worlds = [case for family in FAMILIES[1:] for case in cases(family, 12, rng)]
+alphas = 10 ** rng.uniform(-1.5, 1.5, len(worlds))
+if PARADIGM == "parallel":
+    student = my_parallel_reward if PART == "a" else my_parallel_round
+    expected = [(gridworld.parallel_reward(world, init), gridworld.train_parallel(world, init, max_rounds=1).skills)
+                for world, init in worlds]
+else:
+    student = my_rest_round if PART == "a" else my_train_rest
+    expected = [gridworld.train_rest(world, init, alpha=alpha, max_rounds=1 if PART == "a" else 100)
+                for (world, init), alpha in zip(worlds, alphas)]
+names = ("parallel_reward", "train_parallel", "train_rest")
+in_module = {name: getattr(gridworld, name) for name in names}
+in_notebook = {name: student.__globals__[name] for name in names if name in student.__globals__}
+try:
+    for name in names:
+        setattr(gridworld, name, forbidden)
+    student.__globals__.update({name: forbidden for name in in_notebook})
+    for (world, init), alpha, reference in zip(worlds, alphas, expected):
+        if PARADIGM == "parallel" and PART == "a":
+            mine = np.asarray(my_parallel_reward(world.n_states, init))
+            assert mine.shape == reference[0].shape and np.allclose(mine, reference[0]), "not Eq. 3's reward"
+        elif PARADIGM == "parallel":
+            assert as_paths(my_parallel_round(world, init)) == reference[1], "not one round of parallel training"
+        elif PART == "a":
+            assert as_paths(my_rest_round(world, init, alpha=alpha)) == reference.skills, f"alpha {alpha:.3g}"
+        elif reference.status == "converged":
+            assert as_paths(my_train_rest(world, init, alpha=alpha)) == reference.skills, f"alpha {alpha:.3g}"
+finally:
+    for name, function in in_module.items():
+        setattr(gridworld, name, function)
+    student.__globals__.update(in_notebook)
+"""
+
 # The notebooks' titles, and for each the checks of every exercise part: (the answer cell's first line, part, source).
 # A check's source raises (an AssertionError, or any error) when the part is wrong.
 CHECKS = {
     "# Exploration degradation: why skills trained together give up shared states": [
-        ("# Answer: exercise 1", "1a", """
-from gridworld import GridWorld, train_parallel
-assert tuple(map(tuple, my_parallel_skills)) == train_parallel(GridWorld(), ((0, 1, 3), (0, 2, 3))).skills
-"""),
-        ("# Answer: exercise 1", "1b", """
-from gridworld import GridWorld, train_rest
-assert tuple(map(tuple, my_rest_skills)) == train_rest(GridWorld(), ((0, 1, 3), (0, 2, 3))).skills
-"""),
-        ("# Answer: exercise 2", "2a", """
-from gridworld import PAPER_INIT, GridWorld, train_parallel
-assert my_parallel_states_covered == len(set().union(*train_parallel(GridWorld(), PAPER_INIT + ((0, 0, 0),)).skills))
-"""),
-        ("# Answer: exercise 2", "2b", """
-from gridworld import PAPER_INIT, GridWorld, train_rest
-assert my_rest_states_covered == len(set().union(*train_rest(GridWorld(), PAPER_INIT + ((0, 0, 0),)).skills))
-"""),
-        ("# Answer: exercise 2", "2c", """
-from gridworld import PAPER_INIT, GridWorld, train_parallel
-converged = train_parallel(GridWorld(), PAPER_INIT + ((0, 0, 0),)).skills
-assert set(my_parallel_unvisited) == set(range(4)) - set().union(*converged)
-"""),
+        ("# Answer: exercise 1", "1a", PARADIGM_CHECK.replace("PARADIGM", '"parallel"').replace("PART", '"a"')),
+        ("# Answer: exercise 1", "1b", PARADIGM_CHECK.replace("PARADIGM", '"parallel"').replace("PART", '"b"')),
+        ("# Answer: exercise 2", "2a", PARADIGM_CHECK.replace("PARADIGM", '"rest"').replace("PART", '"a"')),
+        ("# Answer: exercise 2", "2b", PARADIGM_CHECK.replace("PARADIGM", '"rest"').replace("PART", '"b"')),
         ("# Answer: exercise 3", "3", """
 from gridworld import GridWorld, check_paths, train_parallel, train_rest
 grid = GridWorld(rows=3, cols=3, start=0, horizon=4)
@@ -117,15 +153,6 @@ assert len(paths) == 3 and len(set(paths)) == 3, "three different paths"
 lost = set().union(*paths) - set().union(*train_parallel(grid, paths).skills)
 assert lost & set().union(*train_rest(grid, paths).skills), "no explored state that parallel drops and ReST keeps"
 """),
-        ("# Answer: exercise 4", "4a", """
-import itertools
-from gridworld import GridWorld, train_rest
-grid = GridWorld()
-pairs = list(itertools.product(grid.legal_paths, repeat=2))
-changes = any(train_rest(grid, init, alpha=alpha).skills != train_rest(grid, init).skills
-              for init in pairs for alpha in (0.01, 0.1, 10.0, 100.0))
-assert my_alpha_matters_with_two_skills in (True, False) and my_alpha_matters_with_two_skills == changes
-"""),
         ("# Answer: exercise 4", "4b", """
 import numpy as np
 from gridworld import GridWorld, rest_reward
@@ -133,14 +160,6 @@ rng = np.random.default_rng()
 for alpha, error in zip(10 ** rng.uniform(-2, 1.5, 20), rng.uniform(0.1, 3.0, 20)):  # values the notebook never shows
     exact = rest_reward(GridWorld(), ((0, 0, 0), (0, 1, 1), (0, 2, 2)), 0, alpha=alpha, rnd_error=error)[1]
     assert np.isclose(my_one_other_reward(alpha, error), exact), (alpha, error)
-"""),
-        ("# Answer: exercise 4", "4c", """
-from gridworld import GridWorld, train_rest
-grid = GridWorld(rows=3, cols=3, start=2, horizon=5, walls=frozenset({(0, 1), (4, 7), (7, 8), (5, 8)}))
-init = [(2, 2, 2, 5, 5, 5), (2, 2, 2, 1, 2, 5), (2, 2, 2, 2, 2, 1)]
-runs = {0.1: train_rest(grid, init, alpha=0.1), 10.0: train_rest(grid, init, alpha=10.0),
-        "hard min": train_rest(grid, init, hard_min=True)}
-assert dict(my_states_covered) == {setting: len(set().union(*run.skills)) for setting, run in runs.items()}
 """),
         ("# Answer: exercise 5", "5a", REST_REWARD_CHECK.replace("HARD_MIN", "False")),
         ("# Answer: exercise 5", "5b", REST_REWARD_CHECK.replace("HARD_MIN", "True")),
@@ -203,7 +222,8 @@ rng = random.Random()  # budgets the student has not seen
 for _ in range(200):
     N, M, batch = rng.randint(1, 12), rng.randint(1, 25), rng.choice([64, 256, 1000, 2048])
     T = batch * rng.randint(0, 400) + rng.randint(0, batch - 1)
-    assert [tuple(map(int, pair)) for pair in my_schedule(N, M, T, batch)] == reference(N, M, T, batch), (N, M, T, batch)
+    mine = [tuple(map(int, pair)) for pair in my_schedule(N, M, T, batch)]
+    assert mine == reference(N, M, T, batch), (N, M, T, batch)
 run = rest.load_run(rest_dir)[0]  # the student's own ReST run
 batch = run.num_envs * run.num_steps
 assert (run.num_skills + len(my_schedule(run.num_skills, run.epochs_per_skill, run.total_timesteps, batch))) * batch \
@@ -248,16 +268,19 @@ def grade(path, budget="small"):
                     graders[part] = grader_cell(mark, source)
                     cells.append(graders[part])
     notebook.cells = cells
-    before = os.environ.get("REST_NOTEBOOK_BUDGET")
-    os.environ["REST_NOTEBOOK_BUDGET"] = budget  # the kernel inherits this process's environment
-    try:
-        NotebookClient(notebook, timeout=CELL_TIMEOUT_S, kernel_name="python3", allow_errors=True,
-                       resources={"metadata": {"path": str(HERE)}}).execute()
-    finally:
-        if before is None:
-            del os.environ["REST_NOTEBOOK_BUDGET"]
-        else:
-            os.environ["REST_NOTEBOOK_BUDGET"] = before
+    before = {name: os.environ.get(name) for name in ("REST_NOTEBOOK_BUDGET", "REST_NOTEBOOK_FIGURES")}
+    with tempfile.TemporaryDirectory(prefix="grade_figures_") as figures:
+        os.environ["REST_NOTEBOOK_BUDGET"] = budget  # the kernel inherits this process's environment
+        os.environ["REST_NOTEBOOK_FIGURES"] = figures  # a student's figures never replace notebooks/figures/
+        try:
+            NotebookClient(notebook, timeout=CELL_TIMEOUT_S, kernel_name="python3", allow_errors=True,
+                           resources={"metadata": {"path": str(HERE)}}).execute()
+        finally:
+            for name, value in before.items():
+                if value is None:
+                    os.environ.pop(name, None)
+                else:
+                    os.environ[name] = value
     verdicts = {}  # part -> (right, what the check said), from the grader's own cells only
     for part, cell in graders.items():
         lines = [line for output in cell.get("outputs", []) for line in output.get("text", "").splitlines()

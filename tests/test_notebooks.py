@@ -8,6 +8,8 @@ here; the committed copies keep the outputs of one full-budget run of the soluti
 """
 
 import functools
+import math
+import os
 import re
 import sys
 import tempfile
@@ -21,26 +23,25 @@ from nbclient import NotebookClient
 ROOT = Path(__file__).resolve().parents[1]
 NOTEBOOKS = sorted((ROOT / "notebooks").glob("*.ipynb"))  # the student versions
 SOLUTIONS = ROOT / "notebooks" / "solutions"
+FIGURES = ROOT / "notebooks" / "figures"  # the slide copies of the main figures, written by the full-budget run
 CELL_TIMEOUT_S = 600
 ANSWER, CHECK = "# Answer: exercise", "# Check: exercise"
 
 # Deliberately wrong answers: (check cell, a line of the solution's answer cell, the wrong line put in its place).
 WRONG_ANSWERS = {
     "01_exploration_degradation.ipynb": [
-        ("# Check: exercise 1a", "my_parallel_skills = ((0, 1, 1), (0, 2, 2))",
-         "my_parallel_skills = ((0, 2, 2), (0, 1, 1))"),  # Figure 2b's paths, as if nothing were swapped
-        ("# Check: exercise 1b", "my_rest_skills = ((0, 1, 1), (0, 2, 3))",
-         "my_rest_skills = ((0, 1, 1), (0, 2, 2))"),  # skill 2 taking the other side of its tie
-        ("# Check: exercise 2a", "my_parallel_states_covered = 3", "my_parallel_states_covered = 2"),  # off by one
-        ("# Check: exercise 2b", "my_rest_states_covered = 4", "my_rest_states_covered = 3"),  # off by one
-        ("# Check: exercise 2c", "my_parallel_unvisited = {3}", "my_parallel_unvisited = {2, 3}"),  # a wrong set
+        ("# Check: exercise 1a", "return np.log(posterior) + np.log(len(paths))",
+         "return np.log(posterior)"),  # Eq. 3 without its - log p(z)
+        ("# Check: exercise 1b", "best_response(world, reward[z], paths[z]) for z",
+         "best_response(world, reward[z], paths[0]) for z"),  # every tie broken toward skill 1's path
+        ("# Check: exercise 2a", "for skill in range(len(paths)):",
+         "for skill in reversed(range(len(paths))):"),  # the last skill moves first
+        ("# Check: exercise 2b", "        paths = new_paths",
+         "        new_paths = paths"),  # the new paths never kept: every round starts from the first rollouts
         ("# Check: exercise 3", "my_first_rollouts = [(0, 0, 0, 0, 0), (0, 0, 0, 0, 1),",
          "my_first_rollouts = [(0, 0, 0, 0, 0), (0, 0, 0, 0, 0),"),  # two identical first rollouts
-        ("# Check: exercise 4a", "my_alpha_matters_with_two_skills = False", "my_alpha_matters_with_two_skills = True"),
         ("# Check: exercise 4b", "return np.log(2) - np.log(1 + np.exp(-alpha * rnd_error))",
          "return alpha * rnd_error / 2"),  # the mean of the two errors, Eq. 7's small-alpha limit only
-        ("# Check: exercise 4c", 'my_states_covered = {0.1: 7, 10.0: 8, "hard min": 7}',
-         'my_states_covered = {0.1: 7, 10.0: 8, "hard min": 8}'),  # the hard minimum as the large-alpha limit
         ("# Check: exercise 5a", "return math.log(others.shape[0]) - torch.logsumexp(-alpha * others, 0)",
          "return -torch.log(torch.exp(-alpha * others).mean(0))"),  # Eq. 7 as written: infinite for a large alpha
         ("# Check: exercise 5b", "return others.min(0).values", "return errors.min(0).values"),  # its own RND counted
@@ -100,11 +101,18 @@ def texts(notebook):
     return [output.get("text", "") for cell in code_cells(notebook) for output in cell.outputs]
 
 
+@pytest.fixture(autouse=True)
+def figures_elsewhere(tmp_path, monkeypatch):
+    """Every notebook run here writes its slide figures to a temporary folder, never to notebooks/figures/."""
+    monkeypatch.setenv("REST_NOTEBOOK_FIGURES", str(tmp_path / "figures"))
+
+
 @functools.cache
 def solution_run(name):
     """The solution notebook run top to bottom at the small budget in a fresh kernel, cwd notebooks/solutions/,
     and then, in the same kernel, every wrong answer of WRONG_ANSWERS followed by its check cell.
-    Returns (the run's cells of the notebook, [(wrong answer's check marker, the check cell's run)])."""
+    Returns (the run's cells of the notebook, [(wrong answer's check marker, the check cell's run)], the names of
+    the figure files the run wrote)."""
     notebook = nbformat.read(SOLUTIONS / name, as_version=4)
     length = len(notebook.cells)
     by_marker = {first_line(cell): cell for cell in notebook.cells if is_answer(cell) or is_check(cell)}
@@ -115,10 +123,20 @@ def solution_run(name):
         assert right in answer.source, f"{marker}: the solution's answer cell no longer has {right!r}"
         notebook.cells += [nbformat.v4.new_code_cell(answer.source.replace(right, wrong)),
                            nbformat.v4.new_code_cell(by_marker[marker].source)]
-    execute(notebook, SOLUTIONS, allow_errors=True)
+    before = os.environ.get("REST_NOTEBOOK_FIGURES")
+    with tempfile.TemporaryDirectory() as figures:
+        os.environ["REST_NOTEBOOK_FIGURES"] = figures  # the kernel inherits this process's environment
+        try:
+            execute(notebook, SOLUTIONS, allow_errors=True)
+        finally:
+            if before is None:
+                del os.environ["REST_NOTEBOOK_FIGURES"]
+            else:
+                os.environ["REST_NOTEBOOK_FIGURES"] = before
+        written = sorted(path.name for path in Path(figures).iterdir())
     notebook.cells, appended = notebook.cells[:length], notebook.cells[length:]
     return notebook, [(marker, appended[2 * k + 1], appended[2 * k])
-                      for k, (marker, _, _) in enumerate(WRONG_ANSWERS[name])]
+                      for k, (marker, _, _) in enumerate(WRONG_ANSWERS[name])], written
 
 
 def test_notebook_kernel_runs_this_python():
@@ -161,7 +179,7 @@ def test_solution_runs_top_to_bottom_at_the_small_budget_and_its_checks_pass(pat
     """each solution runs top to bottom in a fresh kernel, cwd notebooks/solutions/, with
     REST_NOTEBOOK_BUDGET=small, and every check cell prints that the answer is correct."""
     monkeypatch.setenv("REST_NOTEBOOK_BUDGET", "small")  # the kernel inherits this process's environment
-    notebook, _ = solution_run(path.name)
+    notebook, _, _ = solution_run(path.name)
     assert not [first_line(cell) for cell in code_cells(notebook) if errors(cell)]
     assert any("REST_NOTEBOOK_BUDGET=small" in text for text in texts(notebook))
     for cell in filter(is_check, notebook.cells):
@@ -172,10 +190,28 @@ def test_solution_runs_top_to_bottom_at_the_small_budget_and_its_checks_pass(pat
 def test_wrong_answers_fail_their_check_cell(path, monkeypatch):
     """a wrong answer put in the solution's answer cell makes its check cell raise an AssertionError."""
     monkeypatch.setenv("REST_NOTEBOOK_BUDGET", "small")
-    _, wrong_runs = solution_run(path.name)
+    _, wrong_runs, _ = solution_run(path.name)
     for marker, check, answer in wrong_runs:
         assert not errors(answer), f"{marker}: the wrong answer cell itself failed"
         assert [output.ename for output in errors(check)] == ["AssertionError"], f"{marker} let a wrong answer pass"
+
+
+@pytest.mark.parametrize("path", NOTEBOOKS, ids=lambda path: path.name)
+def test_solution_run_writes_the_slide_figures_committed_in_notebooks_figures(path, monkeypatch):
+    """running the solution writes its main figures as PNG and SVG, and they are the files notebooks/figures/ holds
+    for that notebook; the committed run's outputs say it wrote each one, and docs/teaching.md lists each one."""
+    monkeypatch.setenv("REST_NOTEBOOK_BUDGET", "small")
+    _, _, written = solution_run(path.name)
+    stems = sorted({Path(name).stem for name in written})
+    assert stems, "the notebook saves no figure for slides"
+    assert written == sorted(f"{stem}.{suffix}" for stem in stems for suffix in ("png", "svg"))
+    assert all(stem.startswith(path.name[:3]) for stem in stems), f"a figure not named after its notebook: {stems}"
+    assert written == sorted(figure.name for figure in FIGURES.glob(path.name[:3] + "*")), "notebooks/figures/ differs"
+    committed = "\n".join(texts(nbformat.read(SOLUTIONS / path.name, as_version=4)))
+    teaching = (ROOT / "docs" / "teaching.md").read_text()
+    for stem in stems:
+        assert f"for slides: {stem}.png and {stem}.svg" in committed, f"the committed run did not write {stem}"
+        assert f"notebooks/figures/{stem}.png" in teaching, f"docs/teaching.md does not list {stem}"
 
 
 @pytest.mark.parametrize("path", NOTEBOOKS, ids=lambda path: path.name)
@@ -224,35 +260,34 @@ def test_committed_student_notebook_keeps_the_solution_outputs_but_for_the_exerc
         assert "execution" not in mine.metadata, f"{first_line(mine)} stores a timing"
 
 
-# The prose that reads the committed run: from a paragraph opening with one of these labels to the end of its cell
-# (or to a "What the paper says/claims" paragraph, which quotes the paper, not the run).
-READING = re.compile(r"^\W*\*\*What (?:the cells? shows?|the committed|to look at)", re.MULTILINE)
-PAPER = re.compile(r"^\W*\*\*What the paper", re.MULTILINE)
+# The text checked is every markdown cell, less the parts whose numbers are not results: references to the paper's
+# sections ("Sections 3.1 and 3.2"), inline code (`--alpha 10`, a flag to try) and "log N = x" (checked as arithmetic).
+SECTION = re.compile(r"Sections? \d+(?:\.\d+)*(?:(?:,| and| to) \d+(?:\.\d+)*)*")
+CODE = re.compile(r"`[^`\n]*`")
+LOGARITHM = re.compile(r"log (?P<n>\d+) (?:=|≈|\\approx) (?P<value>\d+\.\d+)")
 # The numbers checked: counts "14 of (the/those) 50" and "50/50", numbers with thousands commas, decimals, percentages.
 # Plain small integers (state, step and skill numbers) are left out.
 NUMBER = re.compile(r"(?<![\w.,/^$-])(?:(?P<count>\d+) of (?:the |those )?(?P<total>\d+)|(?P<ratio>\d+/\d+)"
                     r"|(?P<thousands>\d{1,3}(?:,\d{3})+)|(?P<decimal>\d*\.\d+)|(?P<percent>\d+(?:\.\d+)?)%)"
                     r"(?![\w/%]|\.\d|,\d)")
 OUTPUT_NUMBER = re.compile(r"(?<![\w.])\d[\d,]*(?:\.\d+)?%?")
-# Numbers the reading text may give that no output prints: (notebook, number as written): the reason.
+# Numbers the text may give that no output prints: (notebook, number as written): the reason.
 NOT_OUTPUTS = {
     ("01_exploration_degradation.ipynb", "78,000"): "the size of the search that found the cycling world, run offline",
-    ("02_mazes.ipynb", "2.30"): "the largest MI with 10 skills, log 10 nats",
+    ("02_mazes.ipynb", "0.10"): "the SC of a made-up example: ten skills in ten cells of 100",
     ("03_locomotion.ipynb", "1,280"): "the small budget's steps, printed only when run at the small budget",
     ("03_locomotion.ipynb", "90,112"): "the fallback training's steps, printed only when the saved runs are missing",
+    ("03_locomotion.ipynb", "8,192"): "the fallback training's RND phase, printed only when the saved runs are missing",
+    ("03_locomotion.ipynb", "40,960"): "the fallback training's round, printed only when the saved runs are missing",
     ("03_locomotion.ipynb", "1%"): "the saved runs' steps against the authors' 100M, a ratio stated in the text",
     ("03_locomotion.ipynb", "2,458"): "the return of rest.py --algo ppo on Hopper, from docs/results.md",
     ("03_locomotion.ipynb", "2,383"): "CleanRL's PPO return on Hopper, from its published results",
 }
 
 
-def reading_text(cell):
-    """The part of a markdown cell that reads the committed run, or ''."""
-    start = READING.search(cell.source)
-    if not start:
-        return ""
-    end = PAPER.search(cell.source, start.end())
-    return cell.source[start.start():end.start() if end else None]
+def checked_text(cell):
+    """A markdown cell's text without its section references, inline code and logarithms."""
+    return LOGARITHM.sub(" ", SECTION.sub(" ", CODE.sub(" ", cell.source)))
 
 
 def printed(number, outputs):
@@ -270,8 +305,9 @@ def printed(number, outputs):
 
 @pytest.mark.parametrize("path", NOTEBOOKS, ids=lambda path: path.name)
 def test_committed_solution_text_gives_only_numbers_its_outputs_print(path):
-    """every number in the prose that reads the committed run ("What the cell shows", "What to look at",
-    "What the committed run shows") is printed by the notebook's outputs, so the text cannot drift from the run."""
+    """every number in the notebook's text, from its introduction to the Discussion and the "Change this" table, is
+    printed by the committed run's outputs, which read the studies' numbers from results/: the text cannot drift
+    from the run or from the results files (a re-made results file with other numbers fails here after a re-run)."""
     notebook = nbformat.read(SOLUTIONS / path.name, as_version=4)
     output_text = "\n".join(texts(notebook))
     tokens = OUTPUT_NUMBER.findall(output_text)
@@ -280,7 +316,7 @@ def test_committed_solution_text_gives_only_numbers_its_outputs_print(path):
     for cell in notebook.cells:
         if cell.cell_type != "markdown":
             continue
-        for match in NUMBER.finditer(reading_text(cell)):
+        for match in NUMBER.finditer(checked_text(cell)):
             if (path.name, match.group()) in NOT_OUTPUTS:
                 continue
             if match["count"]:
@@ -293,7 +329,19 @@ def test_committed_solution_text_gives_only_numbers_its_outputs_print(path):
                 found = printed(match["thousands"] or match["decimal"], plain)
             if not found:
                 unprinted.append(match.group())
-    assert not unprinted, f"numbers in the reading text that no output prints: {unprinted}"
+    assert not unprinted, f"numbers in the text that no output prints: {unprinted}"
+
+
+@pytest.mark.parametrize("path", NOTEBOOKS, ids=lambda path: path.name)
+def test_committed_solution_text_gives_logarithms_right(path):
+    """each "log N = x" of the text (MI's ceiling with N skills, Eq. 3's rewards) is log N to the digits given."""
+    notebook = nbformat.read(SOLUTIONS / path.name, as_version=4)
+    stated = [match for cell in notebook.cells if cell.cell_type == "markdown"
+              for match in LOGARITHM.finditer(CODE.sub(" ", cell.source))]
+    wrong = [match.group() for match in stated
+             if Decimal(math.log(int(match["n"]))).quantize(Decimal(match["value"]), rounding=ROUND_HALF_UP)
+             != Decimal(match["value"])]
+    assert not wrong, f"logarithms the text gives wrong: {wrong}"
 
 
 @pytest.mark.parametrize("path", NOTEBOOKS, ids=lambda path: path.name)
