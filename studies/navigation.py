@@ -198,10 +198,10 @@ def maze_order(table):
     return [m for m in MAZE_ORDER if m in table] + sorted(set(table) - set(MAZE_ORDER))
 
 
-def metric_table(table, columns, metric):
-    """Rows algorithms, one column per key of `columns` (each a dict algorithm -> its aggregate cell), each cell
-    mean [95% interval] over seeds, the best mean of a column in bold."""
-    algos = [a for a in LABELS if any(a in table[c] for c in columns)]
+def metric_table(table, columns, metric, labels=LABELS):
+    """Rows algorithms (`labels`' keys, in order), one column per key of `columns` (each a dict algorithm -> its
+    aggregate cell), each cell mean [95% interval] over seeds, the best mean of a column in bold."""
+    algos = [a for a in labels if any(a in table[c] for c in columns)]
     best = {c: max((table[c][a][metric]["mean"] for a in table[c]), default=None) for c in columns}
     most = max(len(table[c][a][metric]["per_seed"]) for c in columns for a in table[c])
 
@@ -209,7 +209,7 @@ def metric_table(table, columns, metric):
         stats = table[c][a][metric]
         return cell(stats, 2, stats["mean"] == best[c]) + fewer_seeds(len(stats["per_seed"]), most)
 
-    rows = [[LABELS[a]] + [text(c, a) if a in table[c] else "" for c in columns] for a in algos]
+    rows = [[labels[a]] + [text(c, a) if a in table[c] else "" for c in columns] for a in algos]
     return markdown([METRICS[metric]] + list(columns), rows)
 
 
@@ -254,6 +254,22 @@ def budget_table(report, other, metric):
     return metric_table(columns, columns, metric)
 
 
+def rnd_table(report, other, metric):
+    """ReST with the authors' RND (report: the study with --rest-args "$AUTHORS_RND") beside ReST and DIAYN with
+    rest.py's own (other: the navigation study), per maze, every cell over the seeds of report's ReST cell alone; a
+    cell of `other` missing one of those seeds is left empty."""
+    columns = {}
+    for m in maze_order(report["aggregates"]):
+        seeds = report["aggregates"][m]["rest"][metric]["per_seed"]
+        columns[m] = {"authors": report["aggregates"][m]["rest"]}
+        for a in ("rest", "diayn"):
+            per_seed = other["aggregates"].get(m, {}).get(a, {}).get(metric, {}).get("per_seed", {})
+            if set(seeds) <= set(per_seed):
+                columns[m][a] = {metric: interval([per_seed[s] for s in seeds])}
+    return metric_table(columns, columns, metric, {"authors": "ReST, the authors' RND", "rest": "ReST, ours",
+                                                   "diayn": "DIAYN"})
+
+
 def printed_tables(report, improvement=False, other=None, other_path=None):
     """What `studies/tables.py navigation` prints: the SC and MI tables (beside `other`'s budget, read from
     other_path, where given) under a line of the budget and seeds, or the improvement table."""
@@ -263,6 +279,9 @@ def printed_tables(report, improvement=False, other=None, other_path=None):
     if other is None:
         head = f"{report['total_timesteps']:,} env steps, seeds {seeds}"
         tables = [navigation_table(report, metric) for metric in METRICS]
+    elif report.get("rest_args") == AUTHORS_RND:  # the authors' RND beside ours
+        head = f"{report['total_timesteps']:,} env steps, seeds {seeds}; ours: {other_path}"
+        tables = [rnd_table(report, other, metric) for metric in METRICS]
     else:
         head = (f"{millions(other['total_timesteps'])} ({other_path}) and {millions(report['total_timesteps'])} "
                 f"env steps, seeds {seeds}")

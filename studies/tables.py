@@ -7,6 +7,8 @@ from a results file.
     python studies/tables.py navigation --file results/navigation_10M.json
     python studies/tables.py navigation --file results/navigation_10M.json --against results/navigation.json
                                                               # both budgets side by side, on the same seeds
+    python studies/tables.py navigation --file results/navigation_authors_rnd.json --against results/navigation.json
+                                                              # ReST with the authors' RND beside ours and DIAYN
     python studies/tables.py locomotion                       # Figure 6: x coverage and mean max |x| per robot,
                                                               # a table per budget and rest.py flags in the file
     python studies/tables.py halfcheetah                      # the HalfCheetah tests: every arm beside its controls

@@ -233,3 +233,27 @@ def test_the_docs_10m_tables_are_the_shipped_results_files():
     for table in printed:
         assert table_in(docs, table.splitlines()[0]) == table
     assert printed[0].splitlines()[0] == "| SC | DoorMaze, 2M | DoorMaze, 10M | 9RoomMaze, 2M | 9RoomMaze, 10M |"
+
+
+def test_the_authors_rnd_table_puts_their_rest_beside_ours_and_diayn_on_its_own_seeds(tmp_path):
+    """`tables.py navigation --file <the authors' RND study> --against <navigation study>`: per maze, ReST with the
+    authors' RND, ReST with ours and DIAYN, each over the authors' study's seeds alone (9RoomMaze: seed 1, so ours is
+    0.6, not the mean with seed 2); a maze whose other cells lack one of its seeds shows only its own."""
+    ours = navigation_report()
+    runs = [dict(fake_run("9RoomMaze", "rest", 1, 0.2, 1.0), rest_args=navigation.AUTHORS_RND),
+            dict(fake_run("DoorMaze", "rest", 1, 0.4, 1.1), rest_args=navigation.AUTHORS_RND)]
+    authors = dict(total_timesteps=1000, aggregates=navigation.aggregate(runs), runs=runs,
+                   rest_args=navigation.AUTHORS_RND)
+    lines = navigation.rnd_table(authors, ours, "state_coverage").splitlines()
+    assert lines[0] == "| SC | DoorMaze | 9RoomMaze |"
+    rows = {line.split(" | ")[0]: line.split(" | ")[1:] for line in lines[2:]}
+    assert rows["| ReST, the authors' RND"] == ["0.40 [0.40, 0.40]", "0.20 [0.20, 0.20] |"]
+    assert rows["| ReST, ours"] == ["", "**0.60** [0.60, 0.60] |"]  # no DoorMaze ReST run of ours
+    assert rows["| DIAYN"] == ["**0.50** [0.50, 0.50]", "0.30 [0.30, 0.30] |"]  # the best of its column
+    path, other = tmp_path / "authors.json", tmp_path / "ours.json"
+    path.write_text(json.dumps(authors))
+    other.write_text(json.dumps(ours))
+    out = subprocess.run([sys.executable, os.path.join(ROOT, "studies", "tables.py"), "navigation", "--file",
+                          str(path), "--against", str(other)], capture_output=True, text=True, check=True).stdout
+    assert "| SC | DoorMaze | 9RoomMaze |" in out and "| MI (nats) | DoorMaze | 9RoomMaze |" in out
+    assert "ReST, the authors' RND" in out and f"ours: {other}" in out
