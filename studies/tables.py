@@ -13,6 +13,8 @@ from a results file.
                                                               # a table per budget and rest.py flags in the file
     python studies/tables.py halfcheetah                      # the HalfCheetah tests: every arm beside its controls
     python studies/tables.py sensitivity                      # ReST's and DIAYN's 3 x 3 grids per maze, and the claim
+    python studies/tables.py changes --file results/navigation.json --against OLD.json
+                                                              # every mean of a results file beside an older one's
 
 A cell is the mean over seeds with its 95% percentile-bootstrap interval (studies/plumbing/stats.py); bold marks the
 highest mean of a column; a cell of fewer seeds than the most in its table says how many it has.
@@ -28,12 +30,14 @@ import tyro
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from studies import halfcheetah, locomotion, navigation, sensitivity  # noqa: E402
+from studies.plumbing.stats import markdown  # noqa: E402
 
 
 @dataclass
 class Args:
-    study: tyro.conf.Positional[Literal["navigation", "locomotion", "halfcheetah", "sensitivity"]]
-    """which results file's table: navigation, locomotion, halfcheetah or sensitivity (results/<study>.json)"""
+    study: tyro.conf.Positional[Literal["navigation", "locomotion", "halfcheetah", "sensitivity", "changes"]]
+    """which results file's table: navigation, locomotion, halfcheetah or sensitivity (results/<study>.json); changes:
+    every mean over seeds of --file beside the same one in --against (the same study, another version of it)"""
     file: Optional[str] = None
     """another results file of the same study (e.g. results/navigation_10M.json)"""
     improvement: bool = False
@@ -53,7 +57,32 @@ def read(path, flag):
         sys.exit(2)
 
 
+def means(report, path=()):
+    """Every mean over seeds in a report (its summaries: a dict with `mean` and `ci95`), by its path of keys; not of
+    the entries (`runs`) or the curves against env steps."""
+    if isinstance(report, dict) and "mean" in report and "ci95" in report:
+        return {path: report["mean"]}
+    children = report.items() if isinstance(report, dict) else enumerate(report) if isinstance(report, list) else ()
+    return {found: mean for key, child in children if key not in ("runs", "curves")
+            for found, mean in means(child, (*path, key)).items()}
+
+
+def changes(report, older):
+    """A row per mean of `report` that `older` also has: its path, the older value, this one, the difference."""
+    before = means(older)
+    rows = [[" / ".join(map(str, path)), f"{before[path]:.3f}", f"{mean:.3f}",
+             f"{round(mean - before[path], 3) + 0.0:+.3f}"] for path, mean in means(report).items() if path in before]
+    return markdown(["mean over seeds", "before", "after", "after - before"], rows)
+
+
 def main(args):
+    if args.study == "changes":
+        if not (args.file and args.against):
+            print("tables.py: error: changes needs --file (the new results file) and --against (the older one)",
+                  file=sys.stderr)
+            sys.exit(2)
+        print(changes(read(args.file, "--file"), read(args.against, "--against")))
+        return
     report = read(args.file or f"results/{args.study}.json", "--file")
     if args.study == "navigation":
         other = read(args.against, "--against") if args.against and not args.improvement else None

@@ -6,7 +6,7 @@ import os
 import subprocess
 import sys
 
-from studies import halfcheetah, locomotion, navigation, sensitivity
+from studies import halfcheetah, locomotion, navigation, sensitivity, tables
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
@@ -257,3 +257,29 @@ def test_the_authors_rnd_table_puts_their_rest_beside_ours_and_diayn_on_its_own_
                           str(path), "--against", str(other)], capture_output=True, text=True, check=True).stdout
     assert "| SC | DoorMaze | 9RoomMaze |" in out and "| MI (nats) | DoorMaze | 9RoomMaze |" in out
     assert "ReST, the authors' RND" in out and f"ours: {other}" in out
+
+
+def test_changes_sets_every_mean_over_seeds_of_a_results_file_beside_an_older_one_s(tmp_path):
+    """`tables.py changes --file NEW --against OLD`: a row per mean both files have (aggregates, summaries, grids),
+    with the difference; the entries and the curves are not summaries; a missing flag is one line and exit 2."""
+    older = navigation_report()
+    runs = [fake_run("9RoomMaze", "rest", 1, 0.5, 1.4), fake_run("9RoomMaze", "rest", 2, 0.9, 1.6),
+            fake_run("9RoomMaze", "diayn", 1, 0.3, 2.0), fake_run("DoorMaze", "rest", 1, 0.4, 1.0)]
+    newer = dict(total_timesteps=1000, aggregates=navigation.aggregate(runs), runs=runs,
+                 curves={"9RoomMaze": {"rest": {"state_coverage": [dict(mean=0.1, ci95=[0.0, 0.2])]}}})
+    lines = tables.changes(newer, older).splitlines()
+    assert lines[0] == "| mean over seeds | before | after | after - before |"
+    rows = {line.split(" | ")[0][2:]: line.split(" | ")[1:] for line in lines[2:]}
+    assert rows["aggregates / 9RoomMaze / rest / state_coverage"] == ["0.700", "0.700", "+0.000 |"]
+    assert rows["aggregates / 9RoomMaze / diayn / state_coverage"] == ["0.500", "0.300", "-0.200 |"]
+    assert rows["aggregates / 9RoomMaze / diayn / mutual_information"] == ["2.100", "2.000", "-0.100 |"]
+    assert len(rows) == 4  # DoorMaze's ReST is new (no older mean) and DIAYN's DoorMaze is gone: no row
+    assert not any(path.startswith(("runs", "curves")) for path in rows)
+    path, other = tmp_path / "new.json", tmp_path / "old.json"
+    path.write_text(json.dumps(newer))
+    other.write_text(json.dumps(older))
+    command = [sys.executable, os.path.join(ROOT, "studies", "tables.py"), "changes", "--file", str(path)]
+    out = subprocess.run([*command, "--against", str(other)], capture_output=True, text=True, check=True).stdout
+    assert out.strip() == tables.changes(newer, older)
+    alone = subprocess.run(command, capture_output=True, text=True)
+    assert alone.returncode == 2 and len(alone.stderr.strip().splitlines()) == 1 and "--against" in alone.stderr
