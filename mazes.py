@@ -473,6 +473,19 @@ def mutual_information(positions_per_skill, bins=DEFAULT_BINS):
     return float(entropy(given_skill.mean(0)) - entropy(given_skill).mean())
 
 
+def evaluation(repeats, maze, bins=DEFAULT_BINS):
+    """The paper's two metrics of one model, each computed once per repeat: `repeats` holds per repeat the
+    positions [T+1, 2] of every rollout of every skill. SC from each skill's first rollout over the maze's
+    reachable cells, MI from all of them; their means, standard deviations and per-repeat values."""
+    cells = reachable_cells(maze, bins)
+    coverages = [state_coverage([paths[0] for paths in skills], bins, cells=cells) for skills in repeats]
+    informations = [mutual_information([np.concatenate(paths) for paths in skills], bins) for skills in repeats]
+    result = {}
+    for key, values in (("state_coverage", coverages), ("mutual_information", informations)):
+        result.update({key: float(np.mean(values)), f"{key}_std": float(np.std(values)), f"{key}_repeats": values})
+    return result
+
+
 def reachable_cells(maze, bins=DEFAULT_BINS):
     """(bins, bins) bool mask of the cells holding a point that the start connects to without crossing a
     wall: the denominator for `state_coverage`. Flood fill over the n x n nodes at the centres of a finer

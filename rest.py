@@ -42,8 +42,8 @@ import gridworld  # noqa: F401  (registers GridWorld2x2-v0 and GridWorld-v0)
 import mazes  # registers DoorMaze-v0, CenterMaze-v0, 4RoomMaze-v0, 9RoomMaze-v0
 import robots  # the MuJoCo robots' metrics, figure and videos
 from runs import (check_finite, check_init_from, check_values, fail, load_checkpoint, open_run_folder, parse,
-                  restore_checkpoint, run_folder, saved_run, typed_flags, unset, write_atomically, write_checkpoint,
-                  write_evaluation)
+                  restore_checkpoint, run_folder, saved_run, skill_to_start_from, typed_flags, unset,
+                  write_atomically, write_checkpoint, write_evaluation)
 
 
 # ----------------------------------------------------------------------------- arguments
@@ -262,10 +262,19 @@ def mlp(inputs, hidden, outputs, activation=nn.ReLU):
                          nn.Linear(hidden, outputs))
 
 
-def tanh_mlp(inputs, hidden, outputs, last_std):
-    """Policy and value networks: two tanh hidden layers, orthogonal initialisation (CleanRL)."""
-    return nn.Sequential(layer_init(nn.Linear(inputs, hidden)), nn.Tanh(), layer_init(nn.Linear(hidden, hidden)),
+class TanhMLP(nn.Sequential):
+    """Policy and value networks: two tanh hidden layers, orthogonal initialisation (CleanRL). Its forward calls the
+    layers' functions itself: acting runs it on a few states at a time, where each nn.Module call costs about as much
+    as the layer's arithmetic (the numbers are the same)."""
+
+    def __init__(self, inputs, hidden, outputs, last_std):
+        super().__init__(layer_init(nn.Linear(inputs, hidden)), nn.Tanh(), layer_init(nn.Linear(hidden, hidden)),
                          nn.Tanh(), layer_init(nn.Linear(hidden, outputs), std=last_std))
+
+    def forward(self, x):
+        first, _, second, _, last = self
+        x = torch.tanh(F.linear(torch.tanh(F.linear(x, first.weight, first.bias)), second.weight, second.bias))
+        return F.linear(x, last.weight, last.bias)
 
 
 class RunningMeanStd(nn.Module):
@@ -297,8 +306,8 @@ class Skill(nn.Module):
         self.obs_rms, self.return_rms = RunningMeanStd(obs_dim), RunningMeanStd(())
         self.discrete = isinstance(action_space, gym.spaces.Discrete)
         out = int(action_space.n) if self.discrete else action_space.shape[0]
-        self.critic = tanh_mlp(obs_dim, hidden, 1, 1.0)
-        self.actor = tanh_mlp(obs_dim, hidden, out, actor_init_std)
+        self.critic = TanhMLP(obs_dim, hidden, 1, 1.0)
+        self.actor = TanhMLP(obs_dim, hidden, out, actor_init_std)
         if not self.discrete:
             self.actor_logstd = nn.Parameter(torch.zeros(1, out))
             self.register_buffer("action_low", torch.as_tensor(action_space.low, dtype=torch.float32))
@@ -313,16 +322,24 @@ class Skill(nn.Module):
         return (out,) if self.discrete else (out, self.actor_logstd.expand_as(out))
 
 
+LOG_SQRT_2PI = 0.5 * math.log(2 * math.pi)
+
+
+def log_prob(params, action, discrete):
+    """log pi(a|s) from Skill.policy_output: a Categorical over the grid world's moves, or the diagonal Gaussian
+    (CleanRL's), written out here (torch.distributions costs more than these networks)."""
+    if discrete:
+        return Categorical(logits=params[0], validate_args=False).log_prob(action)
+    mean, logstd = params
+    return (-0.5 * ((action - mean) / logstd.exp()) ** 2 - logstd - LOG_SQRT_2PI).sum(-1)
+
+
 def log_prob_entropy(params, action, discrete):
-    """log pi(a|s) and the entropy of pi(.|s) from Skill.policy_output: a Categorical over the grid world's moves, or
-    the diagonal Gaussian (CleanRL's), written out here once (torch.distributions costs more than these networks)."""
+    """log pi(a|s) and the entropy of pi(.|s), for PPO's update (acting needs only the first)."""
     if discrete:
         dist = Categorical(logits=params[0], validate_args=False)
         return dist.log_prob(action), dist.entropy()
-    mean, logstd = params
-    log_sqrt_2pi = 0.5 * math.log(2 * math.pi)
-    log_prob = (-0.5 * ((action - mean) / logstd.exp()) ** 2 - logstd - log_sqrt_2pi).sum(-1)
-    return log_prob, (0.5 + log_sqrt_2pi + logstd).sum(-1)
+    return log_prob(params, action, discrete), (0.5 + LOG_SQRT_2PI + params[1]).sum(-1)
 
 
 class RNDPair(nn.Module):
@@ -613,7 +630,7 @@ def act(args, skills, obs, z, generator=None, greedy=False):
         noise = 0.0 if greedy else torch.randn(mean.shape, generator=generator).to(obs.device)
         action = mean + logstd.exp() * noise
         env_action = action.clamp(skills[0].action_low, skills[0].action_high)  # the env's box
-    return action, log_prob_entropy(params, action, skills[0].discrete)[0], value, env_action.cpu().numpy()
+    return action, log_prob(params, action, skills[0].discrete), value, env_action.cpu().numpy()
 
 
 def values_of(args, skills, obs, z):
@@ -948,17 +965,12 @@ def evaluate(args, training, views, run_dir, writer=None, overrides=None):
         result.update(greedy_paths=paths, state_coverage=len({s for p in paths for s in p}) / views.size)
     elif family == "maze":
         maze = maze_of(args)
-        coverages, informations = [], []
-        for _ in range(args.eval_repeats):
-            trajectories, _ = rollout_skills(args, training, views, args.eval_rollouts, generator)
-            first = [t[0][:, :2] for t in trajectories]
-            every = [np.concatenate([r[:, :2] for r in t]) for t in trajectories]
-            coverages.append(mazes.state_coverage(first, args.bins, cells=mazes.reachable_cells(maze, args.bins)))
-            informations.append(mazes.mutual_information(every, args.bins))
-        for key, values in (("state_coverage", coverages), ("mutual_information", informations)):
-            result.update({key: float(np.mean(values)), f"{key}_std": float(np.std(values)), f"{key}_repeats": values})
+        repeats = [[[path[:, :2] for path in paths] for paths in
+                    rollout_skills(args, training, views, args.eval_rollouts, generator)[0]]
+                   for _ in range(args.eval_repeats)]
+        result.update(mazes.evaluation(repeats, maze, args.bins))
         write_atomically(os.path.join(run_dir, "training_visitation.npy"), lambda f: np.save(f, training.visitation))
-        ax = mazes.plot_skills(maze, [[r[:, :2] for r in t] for t in trajectories],
+        ax = mazes.plot_skills(maze, repeats[-1],
                                title=f"{row.label} on {args.env_id}: SC {result['state_coverage']:.2f}, "
                                      f"MI {result['mutual_information']:.2f}")
         write_atomically(os.path.join(run_dir, "skills.png"),
@@ -1040,23 +1052,10 @@ def load_run(run_dir, device="cpu"):
 
 
 def init_from_skill(args, training):
-    """--init-from: PPO's network starts as skill --init-skill of a saved run: its policy, value and observation
-    normaliser (the return statistics start afresh: the reward is a new one). A shared network's one-hot skill
-    input, normalised, is a constant: it is folded into the first layers' biases, the same function of the state."""
+    """--init-from: PPO's network starts as skill --init-skill of a saved run (runs.skill_to_start_from)."""
     saved, source, _ = load_run(args.init_from)
-    shared = algorithm(saved).shared
-    state = {k: v.clone() for k, v in source.skills[0 if shared else args.init_skill]
-             .state_dict().items() if not k.startswith("return_rms")}
-    if shared:
-        n = state["obs_rms.mean"].shape[0] - saved.num_skills  # the state's dimensions, then the one-hot z
-        z = F.one_hot(torch.tensor(args.init_skill), saved.num_skills).float()
-        constant = source.skills[0].obs_rms.normalize(torch.cat([torch.zeros(n), z]))[n:]
-        for net in ("actor", "critic"):
-            state[f"{net}.0.bias"] += state[f"{net}.0.weight"][:, n:] @ constant
-            state[f"{net}.0.weight"] = state[f"{net}.0.weight"][:, :n]
-        state["obs_rms.mean"], state["obs_rms.var"] = state["obs_rms.mean"][:n], state["obs_rms.var"][:n]
-    state.update({k: v for k, v in training.skills[0].state_dict().items() if k.startswith("return_rms")})
-    training.skills[0].load_state_dict(state)
+    training.skills[0].load_state_dict(skill_to_start_from(source.skills, args.init_skill, saved.num_skills,
+                                                           algorithm(saved).shared, training.skills[0]))
 
 
 # ----------------------------------------------------------------------------- main

@@ -99,6 +99,25 @@ def check_init_from(args, saved):
              "does not fit it")
 
 
+def skill_to_start_from(skills, init_skill, num_skills, shared, fresh):
+    """--init-from: the state of a one-skill run's network from skill `init_skill` of a saved run's `skills`: its
+    policy, value and observation normaliser; the return statistics are `fresh`'s (the reward is a new one). A shared
+    network's one-hot skill input, normalised, is a constant: it is folded into the first layers' biases, the same
+    function of the state."""
+    state = {k: v.clone() for k, v in skills[0 if shared else init_skill].state_dict().items()
+             if not k.startswith("return_rms")}
+    if shared:
+        n = state["obs_rms.mean"].shape[0] - num_skills  # the state's dimensions, then the one-hot z
+        z = torch.nn.functional.one_hot(torch.tensor(init_skill), num_skills).float()
+        constant = skills[0].obs_rms.normalize(torch.cat([torch.zeros(n), z]))[n:]
+        for net in ("actor", "critic"):
+            state[f"{net}.0.bias"] += state[f"{net}.0.weight"][:, n:] @ constant
+            state[f"{net}.0.weight"] = state[f"{net}.0.weight"][:, :n]
+        state["obs_rms.mean"], state["obs_rms.var"] = state["obs_rms.mean"][:n], state["obs_rms.var"][:n]
+    state.update({k: v for k, v in fresh.state_dict().items() if k.startswith("return_rms")})
+    return state
+
+
 def check_finite(stats, trained, where, run_dir):
     """Stop at a non-finite loss, or parameter of a network that just trained, before it acts again or reaches a
     checkpoint: the last good checkpoint is kept."""

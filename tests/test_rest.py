@@ -582,9 +582,24 @@ def test_log_prob_entropy_is_torch_distributions_log_prob_and_entropy(env_id):
             reference, actions = torch.distributions.Normal(out, skill.actor_logstd.exp()), torch.randn(50, out.shape[1])
             want = reference.log_prob(actions).sum(-1), reference.entropy().sum(-1)
         got = rest.log_prob_entropy(skill.policy_output(x), actions, skill.discrete)
+        acting = rest.log_prob(skill.policy_output(x), actions, skill.discrete)  # what act() computes
     for g, w in zip(got, want):
         assert torch.allclose(g, w.expand_as(g), atol=1e-5)
+    assert torch.equal(acting, got[0])
     envs.close()
+
+
+def test_the_policy_networks_forward_is_their_layers_one_after_another_bit_for_bit():
+    """TanhMLP's forward calls the layers' functions itself: the same numbers as calling each layer module in turn,
+    with the same gradients."""
+    torch.manual_seed(0)
+    network, x = rest.TanhMLP(7, 64, 3, 0.01), torch.randn(33, 7)
+    by_modules = x
+    for layer in network:
+        by_modules = layer(by_modules)
+    assert torch.equal(network(x), by_modules)
+    grads = [torch.autograd.grad(out.square().sum(), network.parameters()) for out in (network(x), by_modules)]
+    assert all(torch.equal(a, b) for a, b in zip(*grads))
 
 
 def policy_dim(args, dim):
