@@ -3,6 +3,8 @@
     python benchmarks/train_sps.py                                   # ReST, N = 10, DoorMaze, 400k env steps
     python benchmarks/train_sps.py --algo diayn                      # any row of rest.ALGORITHMS
     python benchmarks/train_sps.py --baseline HEAD~1 --repeats 3     # against that git revision's rest.py
+    python benchmarks/train_sps.py --env-id Hopper-v4 --algo ppo --total-timesteps 40960 \\
+        --flags="--num-envs 1 --num-steps 2048 --num-minibatches 32 --update-epochs 10" --baseline HEAD~1
     python benchmarks/train_sps.py --algo diayn-i --baseline REVISION \\
         --baseline-flags="--env-id DoorMaze-v0 --algo diayn --skill-nets independent --total-timesteps 400000"
 
@@ -92,9 +94,10 @@ class Options:
     baseline: Annotated[Optional[str], unset("none", "REVISION")] = None
     """a git revision whose rest.py is timed side by side with this one"""
     baseline_flags: Annotated[Optional[str], unset(
-        "this run's --env-id, --algo, --num-skills, --total-timesteps and --seed", "FLAGS")] = None
+        "this run's --env-id, --algo, --num-skills, --total-timesteps, --seed and --flags", "FLAGS")] = None
     """the same run in the baseline's rest.py flags, one quoted string"""
     repeats: int = 2  # runs of each version, alternating, with --baseline
+    flags: str = ""  # further rest.py flags of every run (of both versions), one quoted string
 
 
 def warm_up():
@@ -228,7 +231,8 @@ class _ErrorOf(torch.nn.Module):
 
 def main(options):
     flags = shlex.join(["--env-id", options.env_id, "--algo", options.algo, "--num-skills", str(options.num_skills),
-                        "--total-timesteps", str(options.total_timesteps), "--seed", str(options.seed)])
+                        "--total-timesteps", str(options.total_timesteps), "--seed", str(options.seed),
+                        *shlex.split(options.flags)])
     with tempfile.TemporaryDirectory() as work:
         tree = baseline_tree(options.baseline, work) if options.baseline else None  # a bad revision fails first
         with tempfile.TemporaryDirectory() as runs:

@@ -20,8 +20,11 @@ def benchmark(script, *argv, timeout=600):
 
 
 def test_train_sps_splits_one_run_and_times_this_rest_py_against_heads_alternately():
-    """N = 2, the initial RND phase and one PPO iteration; two runs of each version, baseline first, then this first."""
-    out = benchmark("train_sps.py", "--num-skills", "2", "--total-timesteps", "9600", "--baseline", "HEAD")
+    """N = 2, the initial RND phase and a few PPO iterations of 32 envs (--flags: both versions' runs); two runs of
+    each version, baseline first, then this first."""
+    out = benchmark("train_sps.py", "--num-skills", "2", "--total-timesteps", "9600", "--baseline", "HEAD",
+                    "--flags=--num-envs 32")
+    assert "--seed 1 --num-envs 32" in out.splitlines()[0], out
     for part in ("collect_rollout", "ppo_iteration", "reward_model.fit", "evaluate", "the rest"):
         assert re.search(rf"{re.escape(part)}.* s +\d+\.\d% of wall", out), part
     sides = re.findall(r"repeat (\d), (baseline|this) ", out)
