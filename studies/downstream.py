@@ -55,8 +55,7 @@ import numpy as np
 import torch
 import tyro
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 import mazes  # noqa: E402
 import rest  # noqa: E402
 from studies import navigation  # noqa: E402
@@ -244,18 +243,11 @@ def reached_by_any(trajectories, goals, radius=RADIUS):
 def zero_learning(skill_args, training, views, goals):
     """[G] bool: one rollout per skill from the start, as the first rollouts of rest.py's evaluation (its seeded
     generator, its horizon); a goal is reached when any of them passes within RADIUS of it."""
-    generator = torch.Generator().manual_seed(rest.seed_of(skill_args, "evaluation actions"))
-    trajectories, _ = rest.rollout_skills(skill_args, training, views, 1, generator)
+    trajectories = runner.evaluation_rollouts((skill_args, training, views), 1)
     return reached_by_any([rollouts[0] for rollouts in trajectories], goals)
 
 
 # ----------------------------------------------------------------------------- PPO on the goal task (rest.py's)
-def ppo_args(env_id, seed, num_envs, num_steps, total_timesteps):
-    """rest.py's PPO settings for mazes (rest.Args' defaults, rest.PRESETS["maze"]) with this rollout size."""
-    return rest.resolve_args(rest.Args(env_id=env_id, algo="ppo", seed=seed, num_envs=num_envs, num_steps=num_steps,
-                                       total_timesteps=total_timesteps, run_name="downstream"))
-
-
 def success_rates(reached, far):
     return dict(success=float(reached.mean()), far_success=float(reached[far].mean()) if far.any() else None)
 
@@ -312,8 +304,10 @@ def run_method(method, folder, seed, env_id, maze, goals, args):
         skills, action_space = (skill_args, training.skills), gym.spaces.Discrete(skill_args.num_skills)
         entry.update({f"any_skill_{key}": value for key, value in
                       success_rates(zero_learning(skill_args, training, views, goals), far).items()})
-    ppo = ppo_args(env_id, seed, args.num_envs, args.flat_steps if skills is None else args.controller_steps,
-                   args.total_timesteps)
+    # rest.py's PPO settings for mazes (rest.Args' defaults, rest.PRESETS["maze"]) with this rollout size
+    ppo = rest.resolve_args(rest.Args(env_id=env_id, algo="ppo", seed=seed, num_envs=args.num_envs, num_steps=(
+        args.flat_steps if skills is None else args.controller_steps), total_timesteps=args.total_timesteps,
+        run_name="downstream"))
     agent = rest.Skill(6, action_space, ppo.hidden, ppo.actor_init_std)  # sees (x, y, vx, vy, goal x, goal y)
     task = make_task(maze, args.num_envs, skills, args.k, seed=seed)
 
@@ -359,7 +353,7 @@ def job(maze_name, maze, env_id, method, folder, seed, args):
     flags = [flag for name in SETTINGS for flag in ("--" + name.replace("_", "-"), str(getattr(args, name)))]
     return runner.Job(f"{maze_name} {method} seed {seed}", dict(method=method, seed=seed),
                       dict(method=method, seed=seed, skills=folder, settings=settings_of(args, maze)), directory,
-                      [str(ROOT / "studies" / "downstream.py"), "--one-run", env_id, method,
+                      [str(runner.ROOT / "studies" / "downstream.py"), "--one-run", env_id, method,
                        "" if folder is None else os.path.abspath(folder), directory, "--seeds", str(seed), *flags])
 
 
@@ -396,22 +390,19 @@ def aggregate(entries):
     per_method = {}
     for entry in sorted(entries, key=lambda e: e["seed"]):
         per_method.setdefault(entry["method"], []).append(entry)
-    table = {}
     for method, runs in per_method.items():
         cell = dict(seeds=[run["seed"] for run in runs], env_steps=float(np.mean([run["env_steps"] for run in runs])))
         for key in ("success", "far_success", "any_skill_success", "any_skill_far_success"):
             if all(run.get(key) is not None for run in runs):
                 cell[key] = interval([run[key] for run in runs])
-        cell["curve"] = [dict(env_steps=float(np.mean([p["env_steps"] for p in points])),
-                              success=interval([p["success"] for p in points]))
-                         for points in zip(*(run["curve"] for run in runs))]
-        table[method] = cell
-    return table
+        per_method[method] = dict(cell, curve=[dict(env_steps=float(np.mean([p["env_steps"] for p in points])),
+                                                    success=interval([p["success"] for p in points]))
+                                               for points in zip(*(run["curve"] for run in runs))])
+    return per_method
 
 
 def report_of(entries, previous, maze_name, maze, args, **extra):
-    """downstream_<maze>.json: the task, every entry by method/seed, and the aggregates of the entries of these
-    settings."""
+    """downstream_<maze>.json: the task, every entry by method/seed, the aggregates of those of these settings."""
     goals, settings = held_out_goals(maze), settings_of(args, maze)
     return dict(maze=maze_name, settings=settings, rooms=ROOMS.get(maze_name),
                 far_goals=int(far_goals(maze, goals).sum()), held_out_goals=goals.tolist(),

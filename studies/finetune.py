@@ -25,8 +25,7 @@ from pathlib import Path
 import numpy as np
 import tyro
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from studies.plumbing import runner  # noqa: E402
 from studies.plumbing.figures import band, plt, save  # noqa: E402
 from studies.plumbing.stats import cell, interval  # noqa: E402
@@ -56,7 +55,7 @@ def job(method, seed, args):
     return runner.Job(f"{method} seed {seed}", dict(method=method, seed=seed),
                       dict(env_id=args.env_id, method=method, seed=seed, total_timesteps=args.total_timesteps,
                            init_skill=skill), directory,
-                      [str(ROOT / "rest.py"), "--env-id", args.env_id, "--algo", "ppo", "--seed", str(seed),
+                      [str(runner.ROOT / "rest.py"), "--env-id", args.env_id, "--algo", "ppo", "--seed", str(seed),
                        "--total-timesteps", str(args.total_timesteps), "--eval-every-rounds", "2",
                        "--runs-dir", os.path.dirname(directory), "--run-name", os.path.basename(directory),
                        *([] if source is None else ["--init-from", source, "--init-skill", str(skill)])])
@@ -112,8 +111,7 @@ def main(args):
         if not os.path.isfile(os.path.join(folder, "eval.json")):
             sys.exit(f"finetune.py: no finished run in {folder} (python studies/locomotion.py makes it)")
     jobs = [job(method, seed, args) for seed in args.seeds for method in ("scratch", *args.sources)]
-    finetune = runner.Study("finetune", results_path(args), entry_of,
-                            partial(report_of, args=args),
+    finetune = runner.Study("finetune", results_path(args), entry_of, partial(report_of, args=args),
                             lambda entry: f"final return {entry['returns'][-1]:.0f}")
     runs, report = runner.conduct(finetune, jobs, args)
     plot(report["summary"], args, results_path(args)[:-len(".json")] + ".png")

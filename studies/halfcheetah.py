@@ -31,8 +31,7 @@ from typing import Literal
 
 import tyro
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 import rest  # noqa: E402
 from studies.locomotion import summary_cell  # noqa: E402
 from studies.plumbing import runner  # noqa: E402
@@ -73,8 +72,8 @@ def job(test, arm, seed, args):
     directory, spec = os.path.join("runs", "halfcheetah", test, arm, str(seed)), dict(test=test, arm=arm, seed=seed)
     return runner.Job(f"{test} {arm} {seed}", spec,
                       dict(spec, total_timesteps=budget(steps, args), rest_args=args.rest_args), directory,
-                      [str(ROOT / "studies" / "variants.py"), "--env-id", env_id, "--algo", algo, "--seed", str(seed),
-                       "--total-timesteps", str(budget(steps, args)), *flags, *shlex.split(args.rest_args),
+                      [str(runner.ROOT / "studies" / "variants.py"), "--env-id", env_id, "--algo", algo, "--seed",
+                       str(seed), "--total-timesteps", str(budget(steps, args)), *flags, *shlex.split(args.rest_args),
                        "--runs-dir", os.path.dirname(directory), "--run-name", os.path.basename(directory)])
 
 

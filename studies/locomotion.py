@@ -16,7 +16,6 @@ Runs go to runs/locomotion/<env>/<algo>/<seed> (log in stdout.log). Writes, in .
                                    optimiser state): `python rest.py --eval results/checkpoints/Hopper-v4__rest`
 """
 
-import hashlib
 import os
 import shlex
 import sys
@@ -27,11 +26,9 @@ from pathlib import Path
 from typing import Literal
 
 import numpy as np
-import torch
 import tyro
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 import rest  # noqa: E402
 import runs  # noqa: E402
 from studies.plumbing import runner  # noqa: E402
@@ -63,9 +60,8 @@ METRICS = ("env_steps", "x_coverage", "forward", "backward", "in_place", "max_ab
 
 
 def run_dir(env_id, algo, seed, rest_args=""):
-    """A run's folder: runs/locomotion/<env>/<algo>/<seed>; with --rest-args, <algo>+<their hash> (other runs)."""
-    folder = f"{algo}+{hashlib.sha1(rest_args.encode()).hexdigest()[:8]}" if rest_args else algo
-    return os.path.join("runs", "locomotion", env_id, folder, str(seed))
+    """A run's folder: runs/locomotion/<env>/<algo>/<seed> (runner.run_dir: --rest-args' runs in other folders)."""
+    return runner.run_dir("locomotion", env_id, algo, seed, rest_args)
 
 
 def figure_path(args):
@@ -88,7 +84,7 @@ def job(env_id, algo, seed, args):
     directory, spec = run_dir(env_id, algo, seed, args.rest_args), dict(env_id=env_id, algo=algo, seed=seed)
     return runner.Job(f"{env_id} {algo} {seed}", spec,
                       dict(spec, total_timesteps=args.total_timesteps, rest_args=args.rest_args), directory,
-                      [str(ROOT / "rest.py"), "--env-id", env_id, "--algo", algo, "--seed", str(seed),
+                      [str(runner.ROOT / "rest.py"), "--env-id", env_id, "--algo", algo, "--seed", str(seed),
                        "--total-timesteps", str(args.total_timesteps), "--runs-dir", os.path.dirname(directory),
                        "--run-name", os.path.basename(directory), *shlex.split(args.rest_args)])
 
@@ -145,12 +141,9 @@ def report_of(runs, previous, args, **extra):
 
 
 def trajectories(directory):
-    """The 3 rollouts per skill of rest.py's evaluation, again (same checkpoint, same seeded generator): per skill
-    a list of (T+1, positions) arrays, x first."""
-    args, training, views = rest.load_run(directory)
-    generator = torch.Generator().manual_seed(rest.seed_of(args, "evaluation actions"))
-    rollouts, _ = rest.rollout_skills(args, training, views, 3, generator)
-    return [[r[:, :max(views.positions, 1)] for r in skill] for skill in rollouts]
+    """The 3 rollouts per skill of rest.py's evaluation, again: per skill a list of (T+1, positions) arrays, x first."""
+    run = rest.load_run(directory)
+    return [[r[:, :max(run[2].positions, 1)] for r in skill] for skill in runner.evaluation_rollouts(run, 3)]
 
 
 def summary_cell(runs):

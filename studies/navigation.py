@@ -18,7 +18,6 @@ Runs go to runs/navigation/<maze>/<algo>/<seed>; in ./results:
     exploration_degradation.png  Figure 1 on DoorMaze (when rest and diayn are among --algos)
 """
 
-import hashlib
 import json
 import os
 import shlex
@@ -30,11 +29,9 @@ from pathlib import Path
 from typing import Literal
 
 import numpy as np
-import torch
 import tyro
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 import mazes  # noqa: E402
 import rest  # noqa: E402
 import runs  # noqa: E402
@@ -80,15 +77,14 @@ AUTHORS_RND = ("--rnd-target authors --model-hidden 512 --rnd-output-dim 5 --rnd
 
 # ----------------------------------------------------------------------------- the study's runs
 def run_dir(maze, algo, seed, name="navigation", rest_args=""):
-    """A run's folder: runs/<the study's --name>/<maze>/<algo>/<seed>; with --rest-args, <algo>+<their hash>."""
-    folder = f"{algo}+{hashlib.sha1(rest_args.encode()).hexdigest()[:8]}" if rest_args else algo
-    return os.path.join("runs", name, maze, folder, str(seed))
+    """A run's folder: runs/<the study's --name>/<maze>/<algo>/<seed> (runner.run_dir)."""
+    return runner.run_dir(name, maze, algo, seed, rest_args)
 
 
 def maze_command(env_id, algo, seed, total_timesteps, directory, *flags):
     """The rest.py command that trains and evaluates a maze run in directory (its folder under ./runs), evaluating
     after every second round; flags: further rest.py flags (another study's settings)."""
-    return [str(ROOT / "rest.py"), "--env-id", env_id, "--algo", algo, "--seed", str(seed),
+    return [str(runner.ROOT / "rest.py"), "--env-id", env_id, "--algo", algo, "--seed", str(seed),
             "--run-name", os.path.relpath(directory, "runs"), "--total-timesteps", str(total_timesteps),
             "--eval-every-rounds", "2", *flags]
 
@@ -154,16 +150,22 @@ def over_seeds(runs):
     return cells
 
 
+def per_maze_algo(runs, value=lambda run: run):
+    """{maze: {algo: [value(run), ...]}} in the runs' order."""
+    table = {}
+    for run in runs:
+        table.setdefault(run["maze"], {}).setdefault(run["algo"], []).append(value(run))
+    return table
+
+
 def aggregate(runs):
     """Per maze and algorithm, SC and MI over seeds (over_seeds); and per maze ReST's probability of improvement
     over each other algorithm."""
-    table = {}
-    for run in runs:
-        table.setdefault(run["maze"], {}).setdefault(run["algo"], []).append(run)
+    table = {maze: {algo: over_seeds(here) for algo, here in per_algo.items()}
+             for maze, per_algo in per_maze_algo(runs).items()}
     for per_algo in table.values():
-        per_algo.update({algo: over_seeds(runs_here) for algo, runs_here in per_algo.items()})
-        for metric in METRICS:
-            for algo, cells in per_algo.items():
+        for algo, cells in per_algo.items():
+            for metric in METRICS:
                 if "rest" in per_algo and algo != "rest":
                     cells[metric]["rest_improvement_probability"] = probability_of_improvement(
                         list(per_algo["rest"][metric]["per_seed"].values()), list(cells[metric]["per_seed"].values()))
@@ -180,9 +182,7 @@ def read_history(directory):
 def curves(runs):
     """SC and MI against env steps: per maze and algorithm, the steps of every evaluation and at each the mean
     and 95% bootstrap interval over the seeds (each seed's value the mean of its evaluation's repeats)."""
-    table = {}
-    for run in runs:
-        table.setdefault(run["maze"], {}).setdefault(run["algo"], []).append(run["history"])
+    table = per_maze_algo(runs, lambda run: run["history"])
     for per_algo in table.values():
         for algo, histories in per_algo.items():
             steps = sorted(set.intersection(*({line["env_steps"] for line in h} for h in histories)))
@@ -233,23 +233,22 @@ def millions(steps):
     return f"{steps / 1e6:g}M"
 
 
+def on_seeds(aggregates, m, a, metric, seeds):
+    """`aggregates`' cell of maze m and algorithm a over `seeds` alone; None where it misses one of them."""
+    per_seed = aggregates.get(m, {}).get(a, {}).get(metric, {}).get("per_seed", {})
+    return {metric: interval([per_seed[s] for s in seeds])} if set(seeds) <= set(per_seed) else None
+
+
 def budget_table(report, other, metric):
     """One metric at two budgets: per maze of `report`, a column of `other`'s runs and one of `report`'s, each cell
     mean [95% interval] over the seeds of `report`'s cell alone (so both columns are of the same seeds); a cell
     missing one of those seeds is left empty."""
-    table = report["aggregates"]
+    table, columns = report["aggregates"], {}
     budgets = sorted([(other["total_timesteps"], other["aggregates"]), (report["total_timesteps"], table)],
                      key=lambda budget: budget[0])
-
-    def same_seeds(m, a, aggregates):  # `aggregates`' cell of maze m, algorithm a, on `table`'s seeds of it
-        seeds = table[m][a][metric]["per_seed"]
-        per_seed = aggregates.get(m, {}).get(a, {}).get(metric, {}).get("per_seed", {})
-        return {metric: interval([per_seed[s] for s in seeds])} if set(seeds) <= set(per_seed) else None
-
-    columns = {}
     for m in maze_order(table):
         for steps, aggregates in budgets:
-            found = {a: same_seeds(m, a, aggregates) for a in table[m]}
+            found = {a: on_seeds(aggregates, m, a, metric, table[m][a][metric]["per_seed"]) for a in table[m]}
             columns[f"{m}, {millions(steps)}"] = {a: c for a, c in found.items() if c is not None}
     return metric_table(columns, columns, metric)
 
@@ -260,12 +259,9 @@ def rnd_table(report, other, metric):
     cell of `other` missing one of those seeds is left empty."""
     columns = {}
     for m in maze_order(report["aggregates"]):
-        seeds = report["aggregates"][m]["rest"][metric]["per_seed"]
-        columns[m] = {"authors": report["aggregates"][m]["rest"]}
-        for a in ("rest", "diayn"):
-            per_seed = other["aggregates"].get(m, {}).get(a, {}).get(metric, {}).get("per_seed", {})
-            if set(seeds) <= set(per_seed):
-                columns[m][a] = {metric: interval([per_seed[s] for s in seeds])}
+        ours = report["aggregates"][m]["rest"]
+        found = {a: on_seeds(other["aggregates"], m, a, metric, ours[metric]["per_seed"]) for a in ("rest", "diayn")}
+        columns[m] = {"authors": ours, **{a: c for a, c in found.items() if c is not None}}
     return metric_table(columns, columns, metric, {"authors": "ReST, the authors' RND", "rest": "ReST, ours",
                                                    "diayn": "DIAYN"})
 
@@ -291,13 +287,9 @@ def printed_tables(report, improvement=False, other=None, other_path=None):
 
 # ----------------------------------------------------------------------------- converged skills
 def converged_trajectories(directory, rollouts=20):
-    """`rollouts` episodes of every skill of a run's converged model: per skill a list of (T+1, 2)
-    positions. The actions are drawn as rest.py's evaluation draws them, so these are the rollouts
-    of its first evaluation (whose first rollout per skill gave state_coverage_repeats[0])."""
-    args, training, views = rest.load_run(directory)
-    generator = torch.Generator().manual_seed(rest.seed_of(args, "evaluation actions"))
-    trajectories, _ = rest.rollout_skills(args, training, views, rollouts, generator)
-    return [[path[:, :2] for path in skill] for skill in trajectories]
+    """`rollouts` episodes of every skill of a run's converged model, per skill a list of (T+1, 2) positions: the
+    rollouts of its first evaluation (whose first rollout per skill gave state_coverage_repeats[0])."""
+    return [[path[:, :2] for path in skill] for skill in runner.evaluation_rollouts(directory, rollouts)]
 
 
 # ----------------------------------------------------------------------------- figures
@@ -370,27 +362,25 @@ def exploration_degradation(seeds, path, name="navigation", kept=None):
     training-visitation grid and on the 10 x 10 metric grid, for `seeds` (their run folders are here).
     `kept`: the shares recorded before; their other seeds stay, and the means are over all. The figure draws
     the lowest seed; where a kept seed is lower (its folders gone), the figure is left as it is."""
-    fine, coarse = rest.VISITATION_BINS, mazes.DEFAULT_BINS
+    fine, grids = rest.VISITATION_BINS, dict(cells_50=rest.VISITATION_BINS, cells_10=mazes.DEFAULT_BINS)
     shares = {key: {seed: share for seed, share in (kept or {}).get(key, {}).items() if not seed.startswith("mean")}
               for key in ("diayn_training", "diayn_converged", "rest_converged")}
     drawn = {}
     for seed in seeds:
         visitation = np.load(os.path.join(run_dir("DoorMaze", "diayn", seed, name), "training_visitation.npy"))
-        total = visitation.sum(0)
-        shares["diayn_training"][str(seed)] = dict(
-            cells_50=right_room_share(total),
-            cells_10=right_room_share(total.reshape(coarse, fine // coarse, coarse, fine // coarse).sum((1, 3))))
+        total = visitation.sum(0)  # summed into each grid's cells
+        shares["diayn_training"][str(seed)] = {grid: right_room_share(total.reshape(
+            bins, fine // bins, bins, fine // bins).sum((1, 3))) for grid, bins in grids.items()}
         for algo in ("diayn", "rest"):
             trajectories = converged_trajectories(run_dir("DoorMaze", algo, seed, name))
-            shares[f"{algo}_converged"][str(seed)] = dict(
-                cells_50=right_room_share(position_counts(trajectories, fine)),
-                cells_10=right_room_share(position_counts(trajectories, coarse)))
+            shares[f"{algo}_converged"][str(seed)] = {grid: right_room_share(position_counts(trajectories, bins))
+                                                      for grid, bins in grids.items()}
             drawn.setdefault(algo, trajectories)
         drawn.setdefault("visitation", visitation)
     measured = sorted(int(seed) for seed in shares["rest_converged"])
     for key in shares:
         shares[key] = {str(s): shares[key][str(s)] for s in measured}
-        for grid in ("cells_50", "cells_10"):
+        for grid in grids:
             shares[key][f"mean_{grid}"] = float(np.mean([shares[key][str(s)][grid] for s in measured]))
     if measured[0] < seeds[0]:
         return shares

@@ -23,8 +23,7 @@ import numpy as np
 import tyro
 from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from studies.plumbing import runner  # noqa: E402
 from studies.plumbing.figures import plt, save  # noqa: E402
 from studies.plumbing.stats import cell, interval  # noqa: E402
@@ -56,7 +55,7 @@ def training_returns(run_dir):
 def job(env_id, seed, args):
     directory, spec = os.path.join("runs", "ppo_check", f"{env_id}__{seed}"), dict(env_id=env_id, seed=seed)
     return runner.Job(f"{env_id} seed {seed}", spec, dict(spec, total_timesteps=args.total_timesteps), directory,
-                      [str(ROOT / "rest.py"), "--env-id", env_id, *CLEANRL_SETTINGS, "--seed", str(seed),
+                      [str(runner.ROOT / "rest.py"), "--env-id", env_id, *CLEANRL_SETTINGS, "--seed", str(seed),
                        "--total-timesteps", str(args.total_timesteps), "--runs-dir", os.path.dirname(directory),
                        "--run-name", os.path.basename(directory)])
 

@@ -61,10 +61,10 @@ class Args(runner.Options):
 
 
 # ----------------------------------------------------------------------------- the study's runs
-def cells(grid, args):
-    """The grid's (row value, column value) pairs, row after row."""
-    rows, columns = (getattr(args, name) for name in GRIDS[grid])
-    return [(row, column) for row in rows for column in columns]
+def cells(args):
+    """Every cell of the study: (maze, grid, (row value, column value)), each grid's row after row."""
+    return [(maze, grid, (row, column)) for maze in args.mazes for grid in args.grids
+            for row in getattr(args, GRIDS[grid][0]) for column in getattr(args, GRIDS[grid][1])]
 
 
 def spec_of(entry):
@@ -80,8 +80,8 @@ def job(maze, grid, row_value, column_value, seed, args):
     spec = dict(maze=maze, algo=grid, **{row: row_value, column: column_value}, seed=seed)
     flags = [flag for name, value in zip(GRIDS[grid], (row_value, column_value))
              for flag in ("--" + name.replace("_", "-"), str(value))]
-    return runner.Job(f"{maze} {setting(grid, row_value, column_value)} seed {seed}", spec,
-                      dict(spec, total_timesteps=args.total_timesteps), directory,
+    return runner.Job(f"{maze} {navigation.LABELS[grid]} {row} {row_value:g}, {column} {column_value:g} seed {seed}",
+                      spec, dict(spec, total_timesteps=args.total_timesteps), directory,
                       navigation.maze_command(f"{maze}-v0", grid, seed, args.total_timesteps, directory, *flags))
 
 
@@ -99,24 +99,17 @@ def study(args):
                                   f"MI {np.mean(e['mutual_information_repeats']):.2f}")
 
 
-def setting(grid, row_value, column_value, label=True):
-    row, column = GRIDS[grid]
-    return f"{navigation.LABELS[grid] + ' ' if label else ''}{row} {row_value:g}, {column} {column_value:g}"
-
-
 # ----------------------------------------------------------------------------- aggregation
 def aggregate(runs, args):
     """Per maze and grid, the cells of this study (its values and seeds, at its budget) that have runs: the two
     values, and SC and MI over seeds (navigation.over_seeds)."""
     table = {}
-    for maze in args.mazes:
-        for grid in args.grids:
-            for values in cells(grid, args):
-                here = [r for r in runs if spec_of(r)[:4] == (maze, grid, *values) and r["seed"] in args.seeds
-                        and r["total_timesteps"] == args.total_timesteps]
-                if here:
-                    table.setdefault(maze, {}).setdefault(grid, []).append(
-                        dict(zip(GRIDS[grid], values), **navigation.over_seeds(here)))
+    for maze, grid, values in cells(args):
+        here = [r for r in runs if spec_of(r)[:4] == (maze, grid, *values) and r["seed"] in args.seeds
+                and r["total_timesteps"] == args.total_timesteps]
+        if here:
+            table.setdefault(maze, {}).setdefault(grid, []).append(
+                dict(zip(GRIDS[grid], values), **navigation.over_seeds(here)))
     return table
 
 
@@ -226,15 +219,12 @@ def plot_heat_maps(table, args, path):
 
 # ----------------------------------------------------------------------------- main
 def main(args):
-    for maze in args.mazes:  # a value out of range: rest.py's one-line error, now
-        for grid in args.grids:
-            for values in cells(grid, args):
-                rest.resolve_args(rest.Args(env_id=f"{maze}-v0", algo=grid, total_timesteps=args.total_timesteps,
-                                            **dict(zip(GRIDS[grid], values))))
+    for maze, grid, values in cells(args):  # a value out of range: rest.py's one-line error, now
+        rest.resolve_args(rest.Args(env_id=f"{maze}-v0", algo=grid, total_timesteps=args.total_timesteps,
+                                    **dict(zip(GRIDS[grid], values))))
     start = time.time()
     # seed after seed: a study stopped early has every cell at its first seeds
-    jobs = [job(maze, grid, *values, seed, args) for seed in args.seeds for maze in args.mazes for grid in args.grids
-            for values in cells(grid, args)]
+    jobs = [job(maze, grid, *values, seed, args) for seed in args.seeds for maze, grid, values in cells(args)]
     print(f"{len(jobs)} runs of {args.total_timesteps:,} env steps, {runner.where(args)}", flush=True)
     runs, report = runner.conduct(study(args), jobs, args, lambda runs: dict(wall_seconds=time.time() - start))
     if report["cells"]:

@@ -166,6 +166,12 @@ def is_run(entry, job):
     return all(entry.get(name) == value for name, value in job.key.items())
 
 
+def run_dir(study, place, algo, seed, rest_args=""):
+    """A run's folder: runs/<study>/<place>/<algo>/<seed>; with further rest.py flags, <algo>+<their hash>."""
+    folder = f"{algo}+{hashlib.sha1(rest_args.encode()).hexdigest()[:8]}" if rest_args else algo
+    return os.path.join("runs", study, place, folder, str(seed))
+
+
 def write(study, entries, previous, **extra):
     """The results file, atomically: study.report's content of `entries`, with `extra` (what a study's end adds)."""
     head = dict(command=" ".join(["python", f"studies/{study.name}.py", *sys.argv[1:]]),
@@ -251,6 +257,16 @@ def evaluation(run_dir):
     return read_json(os.path.join(run_dir, "eval.json"))
 
 
+def evaluation_rollouts(run, rollouts):
+    """`rollouts` episodes of every skill of a finished run (a folder, or its (args, training, views)), their actions
+    drawn as rest.py's evaluation draws them: its first evaluation's rollouts. Per skill a list of (T+1, obs) arrays."""
+    import rest
+    import torch
+    args, training, views = rest.load_run(run) if isinstance(run, str) else run
+    generator = torch.Generator().manual_seed(rest.seed_of(args, "evaluation actions"))
+    return rest.rollout_skills(args, training, views, rollouts, generator)[0]
+
+
 def entry_of(study, job, finished):
     """study.entry of a finished run, with the numerical code paths it ran on (its eval.json's `code_paths`)."""
     entry, result = study.entry(job, finished), evaluation(job.run_dir) or {}
@@ -282,8 +298,11 @@ def ended(study, job, code, seconds, resumed=False, recording=True):
     return entry
 
 
-def start(job, resume):
-    """start_or_resume for a job, with this Python; None, and the job named as failed, where its folder is held."""
+def start(study, job, resume):
+    """start_or_resume for a job whose study.before holds, with this Python; None, and the job named as failed, where
+    its folder is held."""
+    if not study.before(job):
+        return None
     command = start_or_resume([sys.executable, *job.command], job.run_dir, resume)
     if command is None:
         print(f"FAILED {job.name}: {job.run_dir} is in use by another process; left as it is", flush=True)
@@ -293,8 +312,7 @@ def start(job, resume):
 def train(study, job, resume, recording=True):
     """Train one job in a child process (one torch thread), its output added to its stdout.log: its entry (recorded
     unless not `recording`) or None."""
-    started = time.time()
-    command = start(job, resume) if study.before(job) else None
+    started, command = time.time(), start(study, job, resume)
     if command is None:
         return None
     with open(os.path.join(job.run_dir, "stdout.log"), "a") as log:
@@ -355,18 +373,18 @@ def on_ray(study, jobs, options):
     """--ray-address: every job a Ray task (studies/plumbing/cluster.py), started afresh, its files written back into
     its run folder; a run Ray lost is named and None."""
     from studies.plumbing import cluster
-    commands = {id(job): start(job, False) if study.before(job) else None for job in jobs}
+    commands = {id(job): start(study, job, False) for job in jobs}
     sent = [job for job in jobs if commands[id(job)] is not None]
     trained = {id(job): None for job in jobs}
-    runs = [(job.run_dir, commands[id(job)]) for job in sent]
-    for index, code, node, seconds in cluster.run_on_ray(runs, options.ray_address, options.ray_node_ip,
+    for index, code, node, seconds in cluster.run_on_ray([(job.run_dir, commands[id(job)]) for job in sent],
+                                                         options.ray_address, options.ray_node_ip,
                                                          options.ray_cpus_per_run):
         job = sent[index]
         if code is None:
             print(f"LOST {job.name} on the Ray cluster: {node}", flush=True)
         trained[id(job)] = entry = None if code is None else ended(study, job, code, seconds)
-        took = f"{seconds:.0f}s" if code is None else f"{seconds:.0f}s on {node}"
-        print(status_line(study, job, entry, took), end="", flush=True)
+        print(status_line(study, job, entry, f"{seconds:.0f}s" + ("" if code is None else f" on {node}")), end="",
+              flush=True)
     return trained
 
 
