@@ -1,11 +1,14 @@
-"""Fixed numerical code paths: the same seed gives the same numbers on every x86-64 CPU with AVX2.
+"""Fixed numerical code paths: the same seed gives the same numbers on every x86-64 CPU with AVX2, Intel or AMD.
 
 numpy, torch and MKL each pick their kernels for the CPU at hand: an AVX-512 CPU adds and rounds in another order
-than an AVX2 one, and MKL has branches of its own per CPU make, so the same seed would train to other numbers on
-another machine. Imported before numpy and torch (rest.py, mazes.py and gridworld.py import it first), this module
-fixes each library's choice to its AVX2 path, which every x86-64 server and laptop CPU of the last decade has,
-and torch to one thread: its parallel reductions add in an order that depends on the thread count. A CPU without
-AVX2, or another architecture, runs other kernels; rest.py then says in one line that its numbers may differ.
+than an AVX2 one, and MKL has branches of its own per CPU maker (on an AMD CPU it runs none of its Intel branches,
+AVX2 included, but its own choice), so the same seed would train to other numbers on another machine. Imported
+before numpy and torch (rest.py, mazes.py and gridworld.py import it first), this module fixes torch's and numpy's
+kernels to their AVX2 paths, which every x86-64 server and laptop CPU of the last decade has, MKL to its COMPATIBLE
+branch (SSE2 without the approximate rcpps/rsqrtps: the one fixed branch MKL runs on every maker's CPU), numpy's
+OpenBLAS to its Haswell (AVX2) kernels, and torch to one thread: its parallel reductions add in an order that
+depends on the thread count. A CPU without AVX2, or another architecture, runs other kernels; rest.py then says in
+one line that its numbers may differ.
 
     REST_NATIVE_CODE_PATHS=1 python rest.py ...   # let each library choose (faster on some CPUs; numbers may differ)
 
@@ -17,7 +20,10 @@ import platform
 
 FIXED = {
     "ATEN_CPU_CAPABILITY": "avx2",  # torch's vectorised kernels: AVX2, not AVX-512
-    "MKL_CBWR": "AVX2,STRICT",  # MKL's conditional numerical reproducibility: its AVX2 branch, strictly
+    # MKL's conditional numerical reproducibility: its SSE2 branch without the approximate rcpps/rsqrtps, the one
+    # branch besides AUTO that MKL runs on AMD CPUs too (there, AVX2 falls back to AUTO: other numbers than Intel's)
+    "MKL_CBWR": "COMPATIBLE",
+    "OPENBLAS_CORETYPE": "Haswell",  # numpy's OpenBLAS: its AVX2 kernels (by itself SkylakeX on AVX-512 CPUs)
     "NPY_DISABLE_CPU_FEATURES": "X86_V4 AVX512_ICL AVX512_SPR",  # numpy's dispatch: up to AVX2 and FMA3
     "OMP_NUM_THREADS": "1",  # torch's and MKL's threads: one, so that no sum depends on a thread count
     "MKL_NUM_THREADS": "1",
@@ -33,9 +39,19 @@ def in_use():
     import torch
     features = np._core._multiarray_umath.__cpu_features__
     return dict(fixed=not NATIVE and torch.get_num_threads() == 1 and portable(), machine=platform.machine(),
+                cpu=cpu_name(),
                 torch_cpu_capability=torch.backends.cpu.get_cpu_capability(), torch_threads=torch.get_num_threads(),
                 numpy_dispatch=[name for name in np._core._multiarray_umath.__cpu_dispatch__ if features.get(name)],
                 **{name: os.environ.get(name) for name in FIXED})
+
+
+def cpu_name():
+    """The CPU's model name (Linux's /proc/cpuinfo; elsewhere what platform knows): which CPU a run's numbers are of."""
+    try:
+        with open("/proc/cpuinfo") as f:
+            return next((line.split(":", 1)[1].strip() for line in f if line.startswith("model name")), "")
+    except OSError:
+        return platform.processor()
 
 
 def describe():

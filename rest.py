@@ -29,7 +29,7 @@ from collections import namedtuple
 from dataclasses import dataclass, field
 from typing import Annotated, Literal, Optional
 
-import code_paths  # before numpy and torch: their kernels fixed, so a seed trains alike on every AVX2 CPU
+import code_paths  # before numpy and torch: their kernels fixed, so a seed trains alike on every AVX2 CPU, Intel or AMD
 import gymnasium as gym
 import numpy as np
 import torch

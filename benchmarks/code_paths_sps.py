@@ -4,9 +4,9 @@ paths and with each library's own choice (REST_NATIVE_CODE_PATHS=1), each run a 
     python benchmarks/code_paths_sps.py                                   # ReST on DoorMaze, 400k steps, 3 pairs
     python benchmarks/code_paths_sps.py --flags="--env-id Hopper-v4 --total-timesteps 100000"
 
-Prints each pair's wall times and the ratio fixed / native (median and range over the pairs). On a CPU whose
-libraries would choose AVX2 anyway the difference is MKL's strict reproducible branch; on an AVX-512 CPU it is
-also the wider vectors given up.
+Prints each pair's wall times and the ratio fixed / native (median and range over the pairs). The difference is
+mostly MKL's: its COMPATIBLE branch (SSE2) in place of the one it picks for the CPU; on an AVX-512 CPU it is also
+the wider vectors given up.
 """
 
 import os

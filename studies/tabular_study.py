@@ -15,18 +15,20 @@ parallel, in states) to results/tabular_study.png and the figures to results/tab
 
 import argparse
 import itertools
-import json
 import sys
 import time
 from pathlib import Path
 
-import numpy as np
-from matplotlib.ticker import MaxNLocator
-
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
+import code_paths  # noqa: E402  (before numpy: its kernels fixed, as in rest.py)
+import numpy as np  # noqa: E402
+from matplotlib.ticker import MaxNLocator  # noqa: E402
+
 from gridworld import MOVES, GridWorld, actions_to_path, train_parallel, train_rest  # noqa: E402
+from studies.plumbing import runner  # noqa: E402
 from studies.plumbing.figures import plt, save  # noqa: E402
+
 
 # Families of worlds: (name, rows, cols, num_skills, horizons, chance of a wall on each edge, start or None = random).
 FAMILIES = (
@@ -144,7 +146,9 @@ def main():
     out.parent.mkdir(parents=True, exist_ok=True)
     save(figure, out, dpi=120)
     settings = {key: value for key, value in vars(args).items() if key != "out"}
-    out.with_suffix(".json").write_text(json.dumps({"args": settings, "families": summaries}, indent=2) + "\n")
+    # the code that computed it: gridworld.py's git blob id, and the CPU code paths in use
+    runner.write_json(str(out.with_suffix(".json")), {"args": settings, "gridworld_py": runner.rest_version(
+        ROOT / "gridworld.py"), "code_paths": code_paths.in_use(), "families": summaries})
     print(f"saved {out} and {out.with_suffix('.json')}")
 
 

@@ -4,6 +4,7 @@ kernels or more threads, as another CPU or another user's environment would, tra
 
 import json
 import os
+import re
 import subprocess
 import sys
 
@@ -16,10 +17,10 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 TINY = ["--num-skills", "3", "--epochs-per-skill", "2", "--num-envs", "8", "--num-steps", "25", "--num-minibatches",
         "2", "--update-epochs", "2", "--model-steps", "5", "--eval-rollouts", "3", "--eval-repeats", "2",
         "--total-timesteps", "2400", "--seed", "17"]
-# What another CPU or environment would choose: no SIMD in torch, MKL's most portable branch, no AVX2 in numpy,
-# and two threads.
-OTHER_KERNELS = {"ATEN_CPU_CAPABILITY": "default", "MKL_CBWR": "COMPATIBLE", "NPY_DISABLE_CPU_FEATURES": "X86_V3",
-                 "OMP_NUM_THREADS": "2", "MKL_NUM_THREADS": "2"}
+# What another CPU or environment would choose: no SIMD in torch, MKL's AVX2 branch (Intel's; an AMD CPU runs
+# MKL's own choice instead), no AVX2 in numpy, OpenBLAS's SSE3 kernels, and two threads.
+OTHER_KERNELS = {"ATEN_CPU_CAPABILITY": "default", "MKL_CBWR": "AVX2", "NPY_DISABLE_CPU_FEATURES": "X86_V3",
+                 "OPENBLAS_CORETYPE": "Prescott", "OMP_NUM_THREADS": "2", "MKL_NUM_THREADS": "2"}
 
 
 def evaluation(tmp_path, name, algo, **environment):
@@ -55,3 +56,19 @@ def test_the_opt_out_lets_the_kernels_chosen_change_the_numbers(tmp_path):
     native, native_weights = evaluation(tmp_path, "native", "rest", REST_NATIVE_CODE_PATHS="1", **OTHER_KERNELS)
     assert native["code_paths"]["fixed"] is False and native["code_paths"]["torch_cpu_capability"] == "DEFAULT"
     assert not same_weights(plain_weights, native_weights)
+
+
+def test_mkl_and_openblas_run_the_branches_every_cpu_maker_shares_whatever_the_environment_asks():
+    """MKL says which branch each call ran (MKL_VERBOSE) and OpenBLAS which kernels it loaded (OPENBLAS_VERBOSE): asked
+    for others, a process that imports code_paths first runs MKL's COMPATIBLE branch, the one fixed branch MKL runs
+    on Intel and AMD CPUs alike, and OpenBLAS's Haswell kernels, whatever the CPU."""
+    program = ("import code_paths, numpy, torch; a = torch.ones(64, 64); print((a @ a).sum().item()); "
+               "b = numpy.ones(100); print(b @ b)")
+    env = {key: value for key, value in os.environ.items() if key != "REST_NATIVE_CODE_PATHS"}
+    ran = subprocess.run([sys.executable, "-c", program], capture_output=True, text=True, timeout=120, cwd=ROOT,
+                         env={**env, **OTHER_KERNELS, "MKL_VERBOSE": "1", "OPENBLAS_VERBOSE": "2"})
+    assert ran.returncode == 0, ran.stderr
+    output = ran.stdout + ran.stderr
+    branches = set(re.findall(r"CNR:([A-Z0-9_]+)", output))
+    assert branches == {"COMPATIBLE"}, output[-2000:]
+    assert re.findall(r"Core: (\w+)", output) == ["Haswell"], output[-2000:]
