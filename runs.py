@@ -5,6 +5,7 @@ and of --resume / --eval given values they would ignore. rest.py imports this; n
 import contextlib
 import dataclasses
 import errno
+import hashlib
 import io
 import fcntl
 import json
@@ -17,6 +18,26 @@ import sys
 import numpy as np
 import torch
 import tyro
+
+
+# rest.py and the project's modules it trains with (studies/variants.py: the HalfCheetah study's robots): an edit to
+# any of them may change what a seed trains to
+TRAINING_CODE = ("rest.py", "runs.py", "mazes.py", "gridworld.py", "robots.py", "code_paths.py", "studies/variants.py")
+
+
+def git_blob(path):
+    """A file's git blob id (what `git hash-object` prints)."""
+    with open(path, "rb") as f:
+        source = f.read()
+    return hashlib.sha1(b"blob %d\0" % len(source) + source).hexdigest()
+
+
+def training_code(root=os.path.dirname(os.path.abspath(__file__))):
+    """Which code a run was trained with: one id of the git blobs of TRAINING_CODE in the tree `root`, so that a
+    change to any of those files gives another id (a file the tree lacks counts as its name alone)."""
+    lines = [f"{name} {git_blob(os.path.join(root, name)) if os.path.isfile(os.path.join(root, name)) else '-'}\n"
+             for name in TRAINING_CODE]
+    return hashlib.sha1("".join(lines).encode()).hexdigest()
 
 
 def unset(default, metavar):

@@ -12,7 +12,8 @@ spells the same run. Prints, per family and network (skills, then reward models)
 its tensors relative to that tensor's largest magnitude, and whether the final evaluations' numbers agree. A change
 that only reorganises the code gives exactly 0 everywhere; one that changes rounding gives float32-sized numbers
 that grow over longer runs. With --record, where every family gives exactly 0, the result is appended to
-benchmarks/equivalent.json: the studies then reuse the other version's recorded runs as this version's own.
+benchmarks/equivalent.json as a link between the two versions' training code ids (runs.training_code): the studies
+then reuse the other version's recorded runs as this version's own.
 """
 
 import json
@@ -57,13 +58,11 @@ class Options:
 METRICS = ("state_coverage", "mutual_information", "final_x", "x_coverage", "greedy_paths", "env_steps")
 
 
-def blob_of(revision_or_file):
-    """The git blob id of a revision's rest.py (or of a file)."""
-    if os.path.isfile(revision_or_file):
-        return subprocess.run(["git", "hash-object", revision_or_file], capture_output=True, text=True,
-                              check=True).stdout.strip()
-    return subprocess.run(["git", "-C", ROOT, "rev-parse", f"{revision_or_file}:rest.py"], capture_output=True,
-                          text=True, check=True).stdout.strip()
+def training_code(tree):
+    """The training code id (runs.training_code: rest.py and the modules it trains with) of a tree of the project."""
+    sys.path.insert(0, ROOT)
+    import runs
+    return runs.training_code(tree)
 
 
 def train(folder, flags, work):
@@ -94,14 +93,14 @@ def main(options):
     baseline_flags = options.baseline_flags or options.flags
     if len(baseline_flags) != len(options.flags):
         sys.exit("equivalence.py: error: give --baseline-flags once per --flags, or not at all")
-    lines, exact = [f"this rest.py (blob {blob_of(os.path.join(ROOT, 'rest.py'))[:8]}) against {options.baseline}'s "
-                    f"(blob {blob_of(options.baseline)[:8]}); per network, the largest max |this - baseline| / "
-                    "max |this| over its tensors:"], True
     with tempfile.TemporaryDirectory() as work:
         tree = os.path.join(work, "baseline")
         os.makedirs(tree)
         archive = subprocess.run(["git", "-C", ROOT, "archive", options.baseline], capture_output=True, check=True)
         subprocess.run(["tar", "-x", "-C", tree], input=archive.stdout, check=True)
+        codes = training_code(ROOT), training_code(tree)
+        lines, exact = [f"this training code ({codes[0][:8]}) against {options.baseline}'s ({codes[1][:8]}); per "
+                        "network, the largest max |this - baseline| / max |this| over its tensors:"], True
         for family, (flags, old_flags) in enumerate(zip(options.flags, baseline_flags)):
             (this, this_eval), (baseline, baseline_eval) = (
                 train(folder, f, os.path.join(work, f"{family}-{side}")) for side, folder, f in
@@ -119,7 +118,7 @@ def main(options):
     print(lines[-1])
     if options.record and exact:
         record = json.load(open(RECORD)) if os.path.exists(RECORD) else {"equivalent": []}
-        record["equivalent"].append({"from": blob_of(options.baseline), "to": blob_of(os.path.join(ROOT, "rest.py")),
+        record["equivalent"].append({"from": codes[1], "to": codes[0],
                                      "command": shlex.join(["python", "benchmarks/equivalence.py", *sys.argv[1:]]),
                                      "output": "\n".join(lines)})
         with open(RECORD, "w") as f:

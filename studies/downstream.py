@@ -359,7 +359,7 @@ def job(maze_name, maze, env_id, method, folder, seed, args):
 
 def entry_of(job, finished):
     """A method x seed's entry: what ran, what its run measured (entry.json), the rest.py that trained it."""
-    return dict(job.key, **runner.read_json(os.path.join(job.run_dir, "entry.json")), rest_py=finished["rest_py"])
+    return dict(job.key, **runner.read_json(os.path.join(job.run_dir, "entry.json")), training_code=finished["training_code"])
 
 
 def navigation_run(maze, algo, seed, args):

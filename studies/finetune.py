@@ -65,7 +65,7 @@ def entry_of(job, finished):
     """A run's line in the results file: what ran and its return at every evaluation."""
     with open(os.path.join(job.run_dir, "eval_history.jsonl")) as f:
         history = [json.loads(line) for line in f]
-    return dict(job.key, rest_py=finished["rest_py"], env_steps=[h["env_steps"] for h in history],
+    return dict(job.key, training_code=finished["training_code"], env_steps=[h["env_steps"] for h in history],
                 returns=[float(h["episodic_return"][0]) for h in history])
 
 

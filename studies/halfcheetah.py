@@ -78,7 +78,7 @@ def job(test, arm, seed, args):
 
 
 def entry_of(job, finished):
-    """A run's line in RESULTS: what ran (its command, rest.py's blob id, seconds) and its evaluation."""
+    """A run's line in RESULTS: what ran (its command, its training code id, seconds) and its evaluation."""
     env_id, algo, flags, _ = TESTS[job.spec["test"]][0][job.spec["arm"]]
     result = runner.evaluation(job.run_dir)
     return dict(job.key, env_id=env_id, algo=algo, flags=list(flags), **finished,

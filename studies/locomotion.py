@@ -102,7 +102,7 @@ def shipped_matches(entry):
 
 def study(args):
     def entry_of(job, finished):
-        """A run's line in RESULTS: what ran (budget, flags, rest.py's blob id, seconds) and its evaluation. The
+        """A run's line in RESULTS: what ran (budget, flags, its training code id, seconds) and its evaluation. The
         first seed's run of the default study also goes to results/checkpoints, for evaluation."""
         result = runner.evaluation(job.run_dir)
         if job.spec["seed"] == args.seeds[0] and ships(args):

@@ -101,7 +101,7 @@ def entry_of(job, finished):
     """A finished run's line in the results file: what ran, its evaluation, and every evaluation of its training."""
     result = runner.evaluation(job.run_dir)
     return dict({key: value for key, value in job.key.items() if value is not None}, run_dir=job.run_dir,
-                rest_py=finished["rest_py"], env_steps=result["env_steps"],
+                training_code=finished["training_code"], env_steps=result["env_steps"],
                 train_seconds=runs.training_seconds(job.run_dir),
                 **{key: result[key] for key in ("state_coverage", "mutual_information", "state_coverage_repeats",
                                                 "mutual_information_repeats")},

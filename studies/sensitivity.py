@@ -86,10 +86,10 @@ def job(maze, grid, row_value, column_value, seed, args):
 
 
 def entry_of(job, finished):
-    """A finished run's line in RESULTS: the cell, its SC and MI repeats, rest.py's blob id, its training time."""
+    """A finished run's line in RESULTS: the cell, its SC and MI repeats, its training code id, its training time."""
     result = runner.evaluation(job.run_dir)
     return dict(job.key, env_steps=result["env_steps"], state_coverage_repeats=result["state_coverage_repeats"],
-                mutual_information_repeats=result["mutual_information_repeats"], rest_py=finished["rest_py"],
+                mutual_information_repeats=result["mutual_information_repeats"], training_code=finished["training_code"],
                 train_seconds=runs.training_seconds(job.run_dir), run_dir=job.run_dir)
 
 

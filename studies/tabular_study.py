@@ -26,6 +26,7 @@ import numpy as np  # noqa: E402
 from matplotlib.ticker import MaxNLocator  # noqa: E402
 
 from gridworld import MOVES, GridWorld, actions_to_path, train_parallel, train_rest  # noqa: E402
+from runs import git_blob  # noqa: E402
 from studies.plumbing import runner  # noqa: E402
 from studies.plumbing.figures import plt, save  # noqa: E402
 
@@ -147,7 +148,7 @@ def main():
     save(figure, out, dpi=120)
     settings = {key: value for key, value in vars(args).items() if key != "out"}
     # the code that computed it: gridworld.py's git blob id, and the CPU code paths in use
-    runner.write_json(str(out.with_suffix(".json")), {"args": settings, "gridworld_py": runner.rest_version(
+    runner.write_json(str(out.with_suffix(".json")), {"args": settings, "gridworld_py": git_blob(
         ROOT / "gridworld.py"), "code_paths": code_paths.in_use(), "families": summaries})
     print(f"saved {out} and {out.with_suffix('.json')}")
 

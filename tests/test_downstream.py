@@ -159,7 +159,7 @@ def test_a_killed_study_keeps_its_finished_entries_and_goes_on_to_the_same_resul
         iteration = 8 * (25 if entry["method"] == "flat" else 3 * 10)  # at most this many env steps
         assert 600 <= entry["env_steps"] < 600 + iteration and [p["env_steps"] for p in entry["curve"]][0] == 0
         assert len(entry["curve"]) == 3 and 0 <= entry["success"] <= 1 and entry["far_success"] is None
-        assert entry["rest_py"] == runner.rest_version()
+        assert entry["training_code"] == runner.training_code()
     assert 0 <= through["entries"]["tiny/1"]["any_skill_success"] <= 1 and through["failed"] == []
 
     train, calls = subprocess.run, []
@@ -179,7 +179,7 @@ def test_a_killed_study_keeps_its_finished_entries_and_goes_on_to_the_same_resul
     assert calls == ["tiny", "untrained", "flat", "flat"]
     resumed = read("results/downstream_DoorMaze.json")
     assert without_times(resumed["entries"]) == without_times(through["entries"])
-    del resumed["entries"]["untrained/1"]["rest_py"]  # as an older study recorded it, in a fresh clone
+    del resumed["entries"]["untrained/1"]["training_code"]  # as an older study recorded it, in a fresh clone
     with open("results/downstream_DoorMaze.json", "w") as f:
         json.dump(resumed, f)
     shutil.rmtree(os.path.join("runs", "downstream", "DoorMaze", "untrained"))

@@ -20,7 +20,7 @@ spec = importlib.util.spec_from_file_location("navigation", SCRIPT)
 navigation = importlib.util.module_from_spec(spec)
 spec.loader.exec_module(navigation)
 from studies.plumbing import runner  # noqa: E402
-from studies.plumbing.runner import rest_version  # noqa: E402
+from runs import training_code  # noqa: E402
 
 
 def fake_run(maze, algo, seed, sc, mi):
@@ -96,14 +96,14 @@ def test_a_finished_run_folder_of_this_code_is_reused_and_any_other_run_starts_a
 
     monkeypatch.setattr(subprocess, "run", fake_rest)  # the study runs rest.py through it
     monkeypatch.setattr(navigation, "entry_of", lambda job, finished: dict(  # what the run's entry is made of
-        job.key, **runner.evaluation(job.run_dir), rest_py=finished["rest_py"], state_coverage=0.5,
+        job.key, **runner.evaluation(job.run_dir), training_code=finished["training_code"], state_coverage=0.5,
         mutual_information=1.0))
     monkeypatch.setattr(navigation, "report_of", lambda runs, previous, args, **extra: dict(runs=runs))
     finished = navigation.Args(total_timesteps=6400, skip_existing=True)
     job = navigation.job("DoorMaze", "diayn-i", 1, finished)
     directory = job.run_dir
     os.makedirs(directory)
-    Path(directory, "study_command.json").write_text(json.dumps(dict(command=job.command, rest_py=rest_version())))
+    Path(directory, "study_command.json").write_text(json.dumps(dict(command=job.command, training_code=training_code())))
     study = navigation.study(finished)
     [entry], _ = runner.run(study, [job], finished)  # no finished.json: not a finished run
     assert (entry["fresh"], entry["reused"]) == (True, False) and len(launched) == 1
@@ -111,10 +111,10 @@ def test_a_finished_run_folder_of_this_code_is_reused_and_any_other_run_starts_a
     [entry], _ = runner.run(study, [job], finished)
     assert (entry["fresh"], entry["reused"]) == (True, True) and len(launched) == 1
     os.remove(study.results)
-    Path(directory, "study_command.json").write_text(json.dumps(dict(command=job.command, rest_py="0" * 40)))
+    Path(directory, "study_command.json").write_text(json.dumps(dict(command=job.command, training_code="0" * 40)))
     [entry], _ = runner.run(study, [job], finished)  # another rest.py's run: afresh
     assert (entry["fresh"], entry["reused"]) == (True, False) and len(launched) == 2
-    assert json.loads(Path(directory, "study_command.json").read_text())["rest_py"] == rest_version()
+    assert json.loads(Path(directory, "study_command.json").read_text())["training_code"] == training_code()
     launched.clear()
     longer = navigation.Args(total_timesteps=9600, skip_existing=True)
     [entry], _ = runner.run(navigation.study(longer), [navigation.job("DoorMaze", "diayn-i", 1, longer)], longer)
@@ -124,7 +124,7 @@ def test_a_finished_run_folder_of_this_code_is_reused_and_any_other_run_starts_a
     assert command[command.index("--run-name") + 1] == os.path.join("navigation", "DoorMaze", "diayn-i", "1")
     assert command[command.index("--total-timesteps") + 1] == "9600"
     assert threads == "1"
-    assert json.loads(Path(directory, "study_command.json").read_text())["rest_py"] == rest_version()
+    assert json.loads(Path(directory, "study_command.json").read_text())["training_code"] == training_code()
 
 
 def test_tiny_study_writes_every_output(tmp_path):
@@ -140,7 +140,7 @@ def test_tiny_study_writes_every_output(tmp_path):
     assert all(len(r["state_coverage_repeats"]) == 3 for r in report["runs"])
     assert report["aggregates"]["DoorMaze"]["rest"]["state_coverage"]["per_seed"].keys() == {"1"}
     assert report["curves"]["DoorMaze"]["rest"]["env_steps"][-1] == 38400
-    assert report["rest_py_versions"] == [rest_version()]
+    assert report["training_code_versions"] == [training_code()]
     for key in ("diayn_training", "diayn_converged", "rest_converged"):
         assert 0.0 <= report["exploration_degradation"][key]["1"]["cells_50"] <= 1.0
     for name in ("navigation.png", "navigation_curves.png", "DoorMaze.png", "exploration_degradation.png"):
@@ -213,7 +213,7 @@ def test_a_run_recorded_on_its_own_keeps_what_only_the_study_s_end_writes(tmp_pa
 
     def entry(seed, budget=38400):
         history = [dict(env_steps=budget, state_coverage_repeats=[0.5] * 3, mutual_information_repeats=[1.0] * 3)]
-        return dict(fake_run("DoorMaze", "rest", seed, [0.5] * 3, [1.0] * 3), total_timesteps=budget, rest_py="blob",
+        return dict(fake_run("DoorMaze", "rest", seed, [0.5] * 3, [1.0] * 3), total_timesteps=budget, training_code="blob",
                     train_seconds=1.0, history=history)
 
     def report():
@@ -310,7 +310,7 @@ def test_a_study_stopped_in_the_middle_of_a_run_goes_on_from_its_checkpoint_to_t
     Path(directory, "checkpoint.pt").write_bytes(b"")
     assert runner.start_or_resume(command, directory, True)[2:] == ["--resume", directory]  # its own command
     started = json.loads(Path(directory, "study_command.json").read_text())
-    Path(directory, "study_command.json").write_text(json.dumps(dict(started, rest_py="0" * 40)))
+    Path(directory, "study_command.json").write_text(json.dumps(dict(started, training_code="0" * 40)))
     assert runner.start_or_resume(command, directory, True) == command  # another rest.py: afresh, emptied
     assert os.listdir(directory) == ["study_command.json"]
     Path(directory, "checkpoint.pt").write_bytes(b"")

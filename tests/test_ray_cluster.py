@@ -142,7 +142,7 @@ def test_a_navigation_study_on_ray_writes_what_the_local_study_writes(navigation
             reports.append(json.load(f))
         for name in ("navigation.png", "DoorMaze.png", "exploration_degradation.png"):
             assert (where / "results" / name).stat().st_size > 0
-    for key in ("aggregates", "exploration_degradation", "rest_py_versions"):
+    for key in ("aggregates", "exploration_degradation", "training_code_versions"):
         assert reports[0][key] == reports[1][key], key
     assert reports[0]["failed"] == [] and reports[1]["failed"] == [dict(maze="DoorMaze", algo="dads", seed=1)]
     unclocked = [[{k: v for k, v in run.items() if k != "train_seconds"} for run in report["runs"]]

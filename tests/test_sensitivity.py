@@ -16,7 +16,7 @@ SCRIPT = os.path.join(ROOT, "studies", "sensitivity.py")
 spec = importlib.util.spec_from_file_location("sensitivity", SCRIPT)
 sensitivity = importlib.util.module_from_spec(spec)
 spec.loader.exec_module(sensitivity)
-from studies.plumbing.runner import rest_version  # noqa: E402
+from runs import training_code  # noqa: E402
 
 
 def fake_rest(launched):
@@ -84,7 +84,7 @@ def test_every_rest_py_command_carries_its_cells_values_in_its_own_folder(tmp_pa
         (0.3, 3.0, pytest.approx(0.03)), (1.0, 3.0, pytest.approx(0.1))]
     assert rest_cells[0]["mutual_information"]["per_seed"] == {"1": 1.5, "2": 1.5}
     run = report["runs"][0]
-    assert run["rest_py"] == rest_version() and run["env_steps"] == 38400
+    assert run["training_code"] == training_code() and run["env_steps"] == 38400
     assert report["claim"]["DoorMaze"]["share_above_mean"] == 0.0  # 0.03 and 0.1 against DIAYN's best, 0.1
 
 
@@ -134,7 +134,7 @@ def test_tiny_study_writes_every_cell_and_the_heat_maps(tmp_path):
         report = json.load(f)
     assert [(r["algo"], r.get("alpha", r.get("model_learning_rate")), r["env_steps"]) for r in report["runs"]] == [
         ("rest", 0.3, 38400), ("rest", 1.0, 38400), ("diayn", 0.003, 38400), ("diayn", 0.01, 38400)]
-    assert all(len(r["state_coverage_repeats"]) == 3 and r["rest_py"] == rest_version()
+    assert all(len(r["state_coverage_repeats"]) == 3 and r["training_code"] == training_code()
                for r in report["runs"])
     cells = report["cells"]["DoorMaze"]
     assert [(c["model_learning_rate"], c["model_steps"]) for c in cells["diayn"]] == [(0.003, 10), (0.01, 10)]

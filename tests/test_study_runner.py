@@ -17,6 +17,7 @@ import torch
 
 from cli import refused
 from processes import load_study
+from runs import TRAINING_CODE, training_code
 from studies.plumbing import runner
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -139,10 +140,10 @@ def test_a_run_folder_another_process_holds_is_never_emptied(tmp_path, monkeypat
     assert Path(job.run_dir, "stdout.log").read_text() == "another process's training\n"
 
 
-def test_equivalence_links_lead_from_an_older_rest_py_to_this_one(tmp_path, monkeypatch):
-    """benchmarks/equivalent.json: an entry of blob B is of this code when following from -> to links from B
-    reaches the current rest.py's blob; a missing file declares nothing."""
-    current = runner.rest_version()
+def test_equivalence_links_lead_from_older_training_code_to_this_one(tmp_path, monkeypatch):
+    """benchmarks/equivalent.json: an entry of training code B is of this code when following from -> to links from
+    B reaches the current training code's id; a missing file declares nothing."""
+    current = training_code()
     monkeypatch.setattr(runner, "EQUIVALENT", tmp_path / "equivalent.json")
     assert runner.trained_by_this_code(current) and not runner.trained_by_this_code("a" * 40)
     a, b, c, d = (letter * 40 for letter in "abcd")
@@ -153,11 +154,30 @@ def test_equivalence_links_lead_from_an_older_rest_py_to_this_one(tmp_path, monk
     assert not runner.trained_by_this_code("c" * 40)  # a cycle that never reaches this code ends
 
 
+@pytest.mark.parametrize("name", TRAINING_CODE)
+def test_an_edit_to_any_module_training_reads_changes_the_training_code_id(tmp_path, name):
+    """The id reuse is keyed on covers every file a seed's numbers depend on (rest.py, runs.py, mazes.py, gridworld.py,
+    robots.py, code_paths.py, studies/variants.py): an edit to any one gives another id; an edit elsewhere (the README,
+    a study) does not."""
+    for path in (*TRAINING_CODE, "README.md", "studies/navigation.py"):
+        (tmp_path / path).parent.mkdir(parents=True, exist_ok=True)
+        shutil.copy(ROOT / path, tmp_path / path)
+    before = training_code(tmp_path)
+    assert before == training_code()
+    for elsewhere in ("README.md", "studies/navigation.py"):
+        with open(tmp_path / elsewhere, "a") as f:
+            f.write("\n")
+    assert training_code(tmp_path) == before
+    with open(tmp_path / name, "a") as f:
+        f.write("\n")
+    assert training_code(tmp_path) != before
+
+
 def test_an_edited_rest_py_is_not_served_the_numbers_of_the_rest_py_that_recorded_them(tmp_path, monkeypatch):
-    """--skip-existing reuses a recorded run only for the rest.py that trained it: the repository's own study returns
-    the recorded number; a copy of the project whose rest.py has another default trains the run again, says so in
-    one line, and records its own number and blob; declared equivalent in benchmarks/equivalent.json, the copy
-    reuses the recorded run."""
+    """--skip-existing reuses a recorded run only for the training code that trained it: the repository's own study
+    returns the recorded number; a copy of the project whose rest.py has another default trains the run again, says
+    so in one line, and records its own number and training code id; declared equivalent in
+    benchmarks/equivalent.json, the copy reuses the recorded run."""
     project = tmp_path / "project"
     (project / "studies").mkdir(parents=True)
     for path in ROOT.glob("*.py"):
@@ -173,7 +193,7 @@ def test_an_edited_rest_py_is_not_served_the_numbers_of_the_rest_py_that_recorde
     monkeypatch.chdir(work)
     history = [dict(env_steps=38400, state_coverage_repeats=[0.123] * 3, mutual_information_repeats=[1.0] * 3)]
     entry = dict(maze="DoorMaze", algo="rest", seed=1, total_timesteps=38400, run_dir="gone",
-                 rest_py=runner.rest_version(), env_steps=38400, train_seconds=1.0, state_coverage=0.123,
+                 training_code=training_code(), env_steps=38400, train_seconds=1.0, state_coverage=0.123,
                  mutual_information=1.0, state_coverage_repeats=[0.123] * 3, mutual_information_repeats=[1.0] * 3,
                  history=history)
     Path("results", "navigation.json").write_text(json.dumps(dict(total_timesteps=38400, runs=[entry])))
@@ -190,14 +210,14 @@ def test_an_edited_rest_py_is_not_served_the_numbers_of_the_rest_py_that_recorde
              "--seeds", "1", "--total-timesteps", "38400", "--skip-existing"]
     (project / "benchmarks").mkdir(exist_ok=True)
     (project / "benchmarks" / "equivalent.json").write_text(json.dumps(dict(equivalent=[dict(
-        {"from": runner.rest_version(), "to": runner.rest_version(project / "rest.py")}, command="", output="")])))
+        {"from": training_code(), "to": training_code(project)}, command="", output="")])))
     declared = subprocess.run(study, capture_output=True, text=True, timeout=600)
     assert declared.returncode == 0 and "DoorMaze rest seed 1: SC 0.12 MI 1.00 (reused)" in declared.stdout, \
         declared.stdout + declared.stderr
     (project / "benchmarks" / "equivalent.json").unlink()
     again = subprocess.run(study, capture_output=True, text=True, timeout=600)
     assert again.returncode == 0, again.stdout + again.stderr
-    assert "navigation: 1 recorded runs are of another rest.py; training them again" in again.stdout
+    assert "navigation: 1 recorded runs are of other training code; training them again" in again.stdout
     assert "(reused)" not in again.stdout
     [run] = json.loads(Path("results", "navigation.json").read_text())["runs"]
-    assert run["state_coverage_repeats"] != [0.123] * 3 and run["rest_py"] == runner.rest_version(project / "rest.py")
+    assert run["state_coverage_repeats"] != [0.123] * 3 and run["training_code"] == training_code(project)

@@ -171,7 +171,7 @@ def test_sensitivity_tables_lay_each_grid_out_as_rows_by_columns_with_the_defaul
         names = sensitivity.GRIDS[algo]
         return {"maze": "DoorMaze", "algo": algo, names[0]: row, names[1]: column, "seed": seed,
                 "total_timesteps": 1000, "state_coverage_repeats": [sc] * 3, "mutual_information_repeats": [2 * sc] * 3,
-                "rest_py": "x"}
+                "training_code": "x"}
 
     runs = [run("rest", 1.0, 3.0, 1, 0.6), run("rest", 1.0, 3.0, 2, 0.8), run("rest", 3.0, 3.0, 1, 0.3),
             run("rest", 3.0, 3.0, 2, 0.5), run("diayn", 3e-3, 10, 1, 0.5), run("diayn", 3e-3, 10, 2, 0.5),

@@ -24,10 +24,10 @@ from typing import Callable, Optional
 
 ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT))
-from runs import write_atomically  # noqa: E402
+from runs import training_code, write_atomically  # noqa: E402
 
-STARTED = "study_command.json"  # in a run folder: the command that started the run, and rest.py's blob id
-FINISHED = "finished.json"  # in a run folder: written once its command exited 0 (blob id, seconds, resumed)
+STARTED = "study_command.json"  # in a run folder: the command that started the run, and its training code id
+FINISHED = "finished.json"  # in a run folder: written once its command exited 0 (code id, seconds, resumed)
 EQUIVALENT = ROOT / "benchmarks" / "equivalent.json"
 
 
@@ -37,9 +37,10 @@ class Options:
     workers: int = 2
     """runs at once, one process per core"""
     skip_existing: bool = False
-    """reuse the runs of these settings in the results file that this rest.py trained (or one declared equivalent
-    in benchmarks/equivalent.json), also from a fresh clone without run folders; a run a stopped study left
-    unfinished goes on from its last checkpoint; other runs start afresh"""
+    """reuse the runs of these settings in the results file that this training code trained (rest.py and the
+    modules it trains with, runs.training_code; or code declared equivalent in benchmarks/equivalent.json), also
+    from a fresh clone without run folders; a run a stopped study left unfinished goes on from its last
+    checkpoint; other runs start afresh"""
     ray_address: Optional[str] = None
     """run every run as a task on this Ray cluster (its head's host:port, or auto) instead of --workers local
     processes; the run folders, results and figures are those of a local study (docs/cluster.md)"""
@@ -74,12 +75,12 @@ class Study:
     """entry(job, finished) -> the results file's entry of a finished run (finished: its finished.json)"""
     report: Callable
     """report(entries, previous, **extra) -> the results file's content, every entry in it (the runner adds the
-    study's command and the rest.py blobs that trained the entries); previous: the file as it was"""
+    study's command and the training code ids of the entries); previous: the file as it was"""
     status: Callable
     """status(entry) -> what a finished run's status line says"""
     reusable: Callable = lambda job, entry: True
-    """whether a recorded entry of this run may be reused beyond its key and its rest.py (locomotion: its shipped
-    checkpoint is there)"""
+    """whether a recorded entry of this run may be reused beyond its key and its training code (locomotion: its
+    shipped checkpoint is there)"""
     recorded: Callable = lambda entry: True
     """which entries of the file this study reads (an older study's entries lacking a field: dropped)"""
     listed: Callable = lambda report: report.get("runs", [])
@@ -89,22 +90,17 @@ class Study:
 
 
 # ----------------------------------------------------------------------------- which code trained a run
-def rest_version(rest_py=None):
-    """rest.py's git blob id (`git hash-object rest.py`): which code a run was trained with."""
-    source = Path(rest_py or ROOT / "rest.py").read_bytes()
-    return hashlib.sha1(b"blob %d\0" % len(source) + source).hexdigest()
-
-
-def trained_by_this_code(blob):
-    """Whether a run of rest.py blob `blob` has the numbers this rest.py would train: the same blob, or one from
-    which benchmarks/equivalent.json's from -> to links (each a recorded equivalence check) reach this one."""
+def trained_by_this_code(code):
+    """Whether a run of training code `code` (runs.training_code: rest.py and the modules it trains with) has the
+    numbers this code would train: the same id, or one from which benchmarks/equivalent.json's from -> to links
+    (each a recorded equivalence check) reach this one."""
     links = json.loads(EQUIVALENT.read_text())["equivalent"] if EQUIVALENT.is_file() else []
-    seen, current = set(), rest_version()
-    while blob not in seen:
-        if blob == current:
+    seen, current = set(), training_code()
+    while code not in seen:
+        if code == current:
             return True
-        seen.add(blob)
-        blob = next((link["to"] for link in links if link["from"] == blob), None)
+        seen.add(code)
+        code = next((link["to"] for link in links if link["from"] == code), None)
     return False
 
 
@@ -175,7 +171,7 @@ def run_dir(study, place, algo, seed, rest_args=""):
 def write(study, entries, previous, **extra):
     """The results file, atomically: study.report's content of `entries`, with `extra` (what a study's end adds)."""
     head = dict(command=" ".join(["python", f"studies/{study.name}.py", *sys.argv[1:]]),
-                rest_py_versions=sorted({e.get("rest_py") for e in entries}, key=str))
+                training_code_versions=sorted({e.get("training_code") for e in entries}, key=str))
     report = study.report(entries, previous, **extra)
     return write_json(study.results, {**head, **{key: value for key, value in report.items() if key not in head}})
 
@@ -200,14 +196,14 @@ def record(study, job, entry):
 def finish(study, jobs, runs, **extra):
     """The study's end: the results file with this study's finished runs (run's) and the runs of
     other jobs recorded before (a failed job's older entry is not kept), with `extra`; its content. A warning where
-    its entries were trained by several rest.py."""
+    its entries were trained by several versions of the training code."""
     with holding(study.results), _writing:
         others = [e for e in saved_entries(study) if not any(is_run(e, job) for job in jobs)]
         report = write(study, others + [{k: v for k, v in r.items() if k != "reused"} for r in runs],
                        read_results(study.results), **extra)
-    if len(report["rest_py_versions"]) > 1:
-        print(f"warning: the runs were trained by {len(report['rest_py_versions'])} versions of rest.py (git blob ids, "
-              f"None: not recorded): {report['rest_py_versions']}", file=sys.stderr)
+    if len(report["training_code_versions"]) > 1:
+        print(f"warning: the runs were trained by {len(report['training_code_versions'])} versions of the training "
+              f"code (runs.training_code ids, None: not recorded): {report['training_code_versions']}", file=sys.stderr)
     return report
 
 
@@ -222,11 +218,11 @@ def conduct(study, jobs, options, extra=lambda runs: {}):
 # ----------------------------------------------------------------------------- one run
 def start_or_resume(command, run_dir, resume):
     """The command that trains the run in run_dir. With resume (a study's --skip-existing), where run_dir holds a
-    checkpoint of a run started by this very command with this rest.py (a study stopped in the middle of it),
+    checkpoint of a run started by this very command with this training code (a study stopped in the middle of it),
     `--resume run_dir`: rest.py goes on from its last checkpoint exactly as if it had not stopped. Otherwise
     run_dir is emptied and `command` starts afresh (STARTED records it); None where another process holds run_dir.
     The interpreter, command[0], may differ."""
-    started = dict(command=command[1:], rest_py=rest_version())
+    started = dict(command=command[1:], training_code=training_code())
     path = os.path.join(run_dir, STARTED)
     if resume and os.path.isfile(os.path.join(run_dir, "checkpoint.pt")) and read_json(path) == started:
         return command[:2] + ["--resume", run_dir]
@@ -278,7 +274,7 @@ def finished_folder(job):
     started, finished = read_json(os.path.join(job.run_dir, STARTED)), read_json(os.path.join(job.run_dir, FINISHED))
     if started is None or finished is None or started["command"] != job.command:
         return None
-    return finished if trained_by_this_code(started["rest_py"]) else None
+    return finished if trained_by_this_code(started.get("training_code")) else None
 
 
 def ended(study, job, code, seconds, resumed=False, recording=True):
@@ -288,7 +284,7 @@ def ended(study, job, code, seconds, resumed=False, recording=True):
         with open(os.path.join(job.run_dir, "stdout.log")) as log:
             print(f"FAILED {job.name} (exit {code}):\n{log.read()[-3000:]}", flush=True)
         return None
-    finished = dict(rest_py=read_json(os.path.join(job.run_dir, STARTED))["rest_py"], seconds=seconds,
+    finished = dict(training_code=read_json(os.path.join(job.run_dir, STARTED))["training_code"], seconds=seconds,
                     **({"resumed": True} if resumed else {}))
     with open(os.path.join(job.run_dir, FINISHED), "w") as f:
         json.dump(finished, f)
@@ -328,12 +324,12 @@ def status_line(study, job, entry, took):
 # ----------------------------------------------------------------------------- the jobs
 def reusable_entries(study, jobs, options):
     """Per job, with --skip-existing, its recorded entry or its finished run folder's entry (then recorded) where
-    this code trained it; else None. Says in one line how many recorded runs are of another rest.py."""
+    this code trained it; else None. Says in one line how many recorded runs are of other training code."""
     found, stale = [], 0
     saved = saved_entries(study) if options.skip_existing else []
     for job in jobs:
         entry = next((e for e in saved if is_run(e, job) and study.reusable(job, e)), None)
-        if entry is not None and not trained_by_this_code(entry.get("rest_py")):
+        if entry is not None and not trained_by_this_code(entry.get("training_code")):
             entry, stale = None, stale + 1
         finished = finished_folder(job) if entry is None and options.skip_existing else None
         if finished is not None:
@@ -341,7 +337,7 @@ def reusable_entries(study, jobs, options):
             record(study, job, entry)
         found.append(entry)
     if stale:
-        print(f"{study.name}: {stale} recorded runs are of another rest.py; training them again", flush=True)
+        print(f"{study.name}: {stale} recorded runs are of other training code; training them again", flush=True)
     return found
 
 
