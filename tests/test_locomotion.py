@@ -114,7 +114,8 @@ def test_capture_video_is_refused_where_nothing_is_rendered(tmp_path):
 @pytest.mark.parametrize("algo", ["rest", "diayn"])
 def test_shipped_hopper_checkpoints_evaluate_to_their_eval_json(tmp_path, algo):
     """The evaluation-only runs in results/checkpoints (notebook 03 loads them) load and evaluate to their shipped
-    eval.json, bit for bit: the fixed code paths make 1,000 MuJoCo steps of every skill the same on every AVX2 CPU."""
+    eval.json, bit for bit: the fixed code paths make 1,000 MuJoCo steps of every skill the same on every AVX2 CPU,
+    Intel or AMD (eval.json names the CPU it ran on; the numbers are what must agree)."""
     shipped = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "results", "checkpoints",
                            f"Hopper-v4__{algo}")
     copy = tmp_path / algo
@@ -126,7 +127,10 @@ def test_shipped_hopper_checkpoints_evaluate_to_their_eval_json(tmp_path, algo):
     assert saved["env_steps"] == 999_424 and len(saved["max_abs_x"]) == 10
     first = rest.main(rest.Args(eval=str(copy)))
     assert rest.main(rest.Args(eval=str(copy))) == first
-    assert first == saved
+
+    def numbers(result):  # all but the name of the CPU that evaluated it
+        return {**result, "code_paths": {k: v for k, v in result["code_paths"].items() if k != "cpu"}}
+    assert numbers(first) == numbers(saved)
 
 
 def test_x_coverage_counts_the_distinct_1m_cells_the_evaluation_rollouts_visit(tmp_path):
