@@ -2,10 +2,10 @@
 twice from the same seed, once by this rest.py and once by the given git revision's (its own whole tree, so its
 own runs.py and mazes.py), each in a process of its own, and every tensor of every network compared.
 
-    python benchmarks/equivalence.py --baseline 9f36af7 \\
+    python benchmarks/equivalence.py --baseline REVISION \\
         --flags="--env-id DoorMaze-v0 --algo diayn-i --total-timesteps 16000" \\
         --baseline-flags="--env-id DoorMaze-v0 --algo diayn --skill-nets independent --total-timesteps 16000"
-    python benchmarks/equivalence.py --baseline 9f36af7 --record --flags="..." --flags="..."  # several families
+    python benchmarks/equivalence.py --baseline REVISION --record --flags="..." --flags="..."  # several families
 
 --flags="..." is given once per family; --baseline-flags (the same flags by default) says how the other version
 spells the same run. Prints, per family and network (skills, then reward models), the largest difference of any of

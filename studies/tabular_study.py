@@ -13,16 +13,17 @@ Prints one table row per family of worlds and saves a histogram of the coverage 
 parallel, in states) to results/tabular_study.png and the figures to results/tabular_study.json.
 """
 
-import argparse
 import itertools
 import sys
 import time
+from dataclasses import asdict, dataclass
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 import code_paths  # noqa: E402  (before numpy: its kernels fixed, as in rest.py)
 import numpy as np  # noqa: E402
+import tyro  # noqa: E402
 from matplotlib.ticker import MaxNLocator  # noqa: E402
 
 from gridworld import MOVES, GridWorld, actions_to_path, train_parallel, train_rest  # noqa: E402
@@ -98,18 +99,29 @@ def summarise(outcomes):
     }
 
 
-def main():
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--worlds", type=int, default=2000,
-                        help="random worlds per family (the 2x2 family is exhaustive)")
-    parser.add_argument("--seed", type=int, default=0, help="seed of the worlds and first rollouts")
-    parser.add_argument("--alpha", type=float, default=1.0, help="temperature of Eq. 7")
-    parser.add_argument("--hard-min", action="store_true", help="ReST with Eq. 6's hard minimum instead of Eq. 7")
-    parser.add_argument("--max-rounds", type=int, default=100, help="rounds before a run counts as not converged")
-    parser.add_argument("--out", default=str(ROOT / "results" / "tabular_study.png"), help="histogram PNG")
-    args = parser.parse_args()
-    if args.worlds < 1 or args.alpha <= 0:
-        parser.error("--worlds must be at least 1 and --alpha positive")
+@dataclass
+class Args:
+    worlds: int = 2000
+    """random worlds per family (the 2x2 family is exhaustive)"""
+    seed: int = 0
+    """seed of the worlds and first rollouts"""
+    alpha: float = 1.0
+    """temperature of Eq. 7"""
+    hard_min: bool = False
+    """ReST with Eq. 6's hard minimum instead of Eq. 7"""
+    max_rounds: int = 100
+    """rounds before a run counts as not converged"""
+    out: str = str(ROOT / "results" / "tabular_study.png")
+    """histogram PNG (its numbers beside it as .json)"""
+
+
+def main(args):
+    bad = [f"--{name.replace('_', '-')} {value} (must be {rule})" for name, value, rule, ok in (
+        ("worlds", args.worlds, "at least 1", args.worlds >= 1), ("alpha", args.alpha, "positive", args.alpha > 0),
+        ("max_rounds", args.max_rounds, "at least 1", args.max_rounds >= 1)) if not ok]
+    if bad:
+        print(f"tabular_study.py: error: {bad[0]}", file=sys.stderr)
+        sys.exit(2)
 
     rng, started = np.random.default_rng(args.seed), time.time()
     results = {family[0]: study(family, args.worlds, rng, args.alpha, args.hard_min, args.max_rounds)
@@ -146,7 +158,7 @@ def main():
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     save(figure, out, dpi=120)
-    settings = {key: value for key, value in vars(args).items() if key != "out"}
+    settings = {key: value for key, value in asdict(args).items() if key != "out"}
     # the code that computed it: gridworld.py's git blob id, and the CPU code paths in use
     runner.write_json(str(out.with_suffix(".json")), {"args": settings, "gridworld_py": git_blob(
         ROOT / "gridworld.py"), "code_paths": code_paths.in_use(), "families": summaries})
@@ -154,4 +166,4 @@ def main():
 
 
 if __name__ == "__main__":
-    main()
+    main(tyro.cli(Args, description=__doc__.split("\n\n")[0]))

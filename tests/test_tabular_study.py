@@ -1,0 +1,38 @@
+"""studies/tabular_study.py: the exact tabular model (gridworld.py) on many small worlds, ReST against parallel
+training; its results file names the code that computed it."""
+
+import json
+import os
+import subprocess
+import sys
+
+from runs import git_blob
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+SCRIPT = os.path.join(ROOT, "studies", "tabular_study.py")
+
+
+def test_a_small_study_records_every_family_and_the_code_that_computed_it(tmp_path):
+    """The 2x2 family is exhaustive (81 pairs of first rollouts, as Section 3.1 enumerates), the others have --worlds
+    worlds; the file records the settings, gridworld.py's blob and the fixed code paths."""
+    out = tmp_path / "tabular.png"
+    ran = subprocess.run([sys.executable, SCRIPT, "--worlds", "12", "--out", str(out)], capture_output=True,
+                         text=True, timeout=300)
+    assert ran.returncode == 0, ran.stderr
+    report = json.loads(out.with_suffix(".json").read_text())
+    assert report["args"] == dict(worlds=12, seed=0, alpha=1.0, hard_min=False, max_rounds=100)
+    assert report["gridworld_py"] == git_blob(os.path.join(ROOT, "gridworld.py"))
+    assert report["code_paths"]["fixed"] is True
+    worlds = [family["worlds"] for family in report["families"].values()]
+    assert worlds == [81, 12, 12, 12, 12]
+    for family in report["families"].values():
+        assert abs(family["rest_more"] + family["tie"] + family["parallel_more"] - 1) < 1e-9
+    assert out.is_file()
+
+
+def test_a_bad_value_is_refused_in_one_line_naming_it(tmp_path):
+    ran = subprocess.run([sys.executable, SCRIPT, "--alpha", "0", "--out", str(tmp_path / "t.png")],
+                         capture_output=True, text=True, timeout=120)
+    assert ran.returncode == 2 and ran.stderr.strip().splitlines() == [
+        "tabular_study.py: error: --alpha 0.0 (must be positive)"]
+    assert not (tmp_path / "t.json").exists()
