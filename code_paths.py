@@ -17,6 +17,7 @@ Every eval.json records the paths its run used (`code_paths`).
 
 import os
 import platform
+import sys
 
 FIXED = {
     "ATEN_CPU_CAPABILITY": "avx2",  # torch's vectorised kernels: AVX2, not AVX-512
@@ -29,6 +30,7 @@ FIXED = {
     "MKL_NUM_THREADS": "1",
 }
 NATIVE = os.environ.get("REST_NATIVE_CODE_PATHS") == "1"
+LATE = "numpy" in sys.modules  # numpy (and its OpenBLAS) chose their kernels already: imported before this module
 if not NATIVE:
     os.environ.update(FIXED)
 
@@ -38,8 +40,8 @@ def in_use():
     import numpy as np
     import torch
     features = np._core._multiarray_umath.__cpu_features__
-    return dict(fixed=not NATIVE and torch.get_num_threads() == 1 and portable(), machine=platform.machine(),
-                cpu=cpu_name(),
+    return dict(fixed=not NATIVE and not LATE and torch.get_num_threads() == 1 and portable(),
+                machine=platform.machine(), cpu=cpu_name(),
                 torch_cpu_capability=torch.backends.cpu.get_cpu_capability(), torch_threads=torch.get_num_threads(),
                 numpy_dispatch=[name for name in np._core._multiarray_umath.__cpu_dispatch__ if features.get(name)],
                 **{name: os.environ.get(name) for name in FIXED})
@@ -59,17 +61,18 @@ def describe():
     import torch
     if NATIVE:
         return "REST_NATIVE_CODE_PATHS=1"
+    if LATE:
+        return "numpy was imported before code_paths"
     return f"{platform.machine()}, torch kernels {torch.backends.cpu.get_cpu_capability()}, not AVX2"
 
 
 def settle():
     """A run's start: one torch thread whatever the process was started with (a thread count changes sums), and a
     note on stderr where the paths are not the fixed ones."""
-    import sys
     import torch
     if not NATIVE:
         torch.set_num_threads(1)
-    if not portable() or NATIVE:
+    if not portable() or NATIVE or LATE:
         print(f"note: this run's numerical code paths are not the fixed AVX2 ones ({describe()}): the same seed may "
               "give other numbers on another CPU", file=sys.stderr)
 

@@ -32,11 +32,12 @@ def git_blob(path):
     return hashlib.sha1(b"blob %d\0" % len(source) + source).hexdigest()
 
 
-def training_code(root=os.path.dirname(os.path.abspath(__file__))):
-    """Which code a run was trained with: one id of the git blobs of TRAINING_CODE in the tree `root`, so that a
-    change to any of those files gives another id (a file the tree lacks counts as its name alone)."""
+def training_code(root=os.path.dirname(os.path.abspath(__file__)), extra=()):
+    """Which code a run was trained with: one id of the git blobs of TRAINING_CODE (and of `extra`, a study's own
+    files that its runs execute) in the tree `root`, so that a change to any of those files gives another id (a file
+    the tree lacks counts as its name alone)."""
     lines = [f"{name} {git_blob(os.path.join(root, name)) if os.path.isfile(os.path.join(root, name)) else '-'}\n"
-             for name in TRAINING_CODE]
+             for name in (*TRAINING_CODE, *extra)]
     return hashlib.sha1("".join(lines).encode()).hexdigest()
 
 

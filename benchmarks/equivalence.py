@@ -33,11 +33,12 @@ RECORD = os.path.join(ROOT, "benchmarks", "equivalent.json")
 # One run in a child process: train with the version in argv[1] (its own command line), then save the
 # checkpoint's networks, read by that version's own loader, as plain tensors to argv[2].
 CHILD = """
-import os, sys, torch
+import os, sys
 folder, out = sys.argv[1], sys.argv[2]
 sys.path.insert(0, folder)
 sys.argv = [os.path.join(folder, "rest.py"), *sys.argv[3:]]
-import rest
+import rest  # first, as `python rest.py` (it fixes numpy's and torch's kernels before importing them)
+import torch
 args = rest.tyro.cli(rest.Args)
 rest.main(args)
 run_dir = os.path.join(args.runs_dir, args.run_name)
@@ -59,10 +60,11 @@ METRICS = ("state_coverage", "mutual_information", "final_x", "x_coverage", "gre
 
 
 def training_code(tree):
-    """The training code id (runs.training_code: rest.py and the modules it trains with) of a tree of the project."""
-    sys.path.insert(0, ROOT)
-    import runs
-    return runs.training_code(tree)
+    """The training code id of a tree of the project, computed by that tree's own runs.training_code (so with its
+    own list of training modules); None for a tree from before the ids."""
+    ran = subprocess.run([sys.executable, "-c", "import runs; print(runs.training_code())"], cwd=tree,
+                         capture_output=True, text=True)
+    return ran.stdout.strip() if ran.returncode == 0 else None
 
 
 def train(folder, flags, work):
@@ -99,7 +101,7 @@ def main(options):
         archive = subprocess.run(["git", "-C", ROOT, "archive", options.baseline], capture_output=True, check=True)
         subprocess.run(["tar", "-x", "-C", tree], input=archive.stdout, check=True)
         codes = training_code(ROOT), training_code(tree)
-        lines, exact = [f"this training code ({codes[0][:8]}) against {options.baseline}'s ({codes[1][:8]}); per "
+        lines, exact = [f"this training code ({codes[0][:8]}) against {options.baseline}'s ({str(codes[1])[:8]}); per "
                         "network, the largest max |this - baseline| / max |this| over its tensors:"], True
         for family, (flags, old_flags) in enumerate(zip(options.flags, baseline_flags)):
             (this, this_eval), (baseline, baseline_eval) = (
@@ -116,7 +118,10 @@ def main(options):
             print("\n".join(lines[-len(rows) - 3:]), flush=True)
     lines.append("every family exactly equal" if exact else "NOT equal")
     print(lines[-1])
-    if options.record and exact:
+    if options.record and exact and None in codes:
+        print(f"not recorded: {options.baseline}'s tree has no training code id (runs.training_code), so no recorded "
+              "run can name it")
+    elif options.record and exact:
         record = json.load(open(RECORD)) if os.path.exists(RECORD) else {"equivalent": []}
         record["equivalent"].append({"from": codes[1], "to": codes[0],
                                      "command": shlex.join(["python", "benchmarks/equivalence.py", *sys.argv[1:]]),

@@ -50,12 +50,14 @@ from functools import partial
 from pathlib import Path
 from typing import Literal
 
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+import code_paths  # noqa: E402,F401  (before numpy and torch: their kernels fixed, as in rest.py)
+
 import gymnasium as gym
 import numpy as np
 import torch
 import tyro
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 import mazes  # noqa: E402
 import rest  # noqa: E402
 from studies import navigation  # noqa: E402
@@ -354,12 +356,14 @@ def job(maze_name, maze, env_id, method, folder, seed, args):
     return runner.Job(f"{maze_name} {method} seed {seed}", dict(method=method, seed=seed),
                       dict(method=method, seed=seed, skills=folder, settings=settings_of(args, maze)), directory,
                       [str(runner.ROOT / "studies" / "downstream.py"), "--one-run", env_id, method,
-                       "" if folder is None else os.path.abspath(folder), directory, "--seeds", str(seed), *flags])
+                       "" if folder is None else os.path.abspath(folder), directory, "--seeds", str(seed), *flags],
+                      code=("studies/downstream.py",))  # the goal task and its PPO loop are this file's
 
 
 def entry_of(job, finished):
-    """A method x seed's entry: what ran, what its run measured (entry.json), the rest.py that trained it."""
-    return dict(job.key, **runner.read_json(os.path.join(job.run_dir, "entry.json")), training_code=finished["training_code"])
+    """A method x seed's entry: what ran, what its run measured (entry.json), the code that trained it."""
+    return dict(job.key, **runner.read_json(os.path.join(job.run_dir, "entry.json")),
+                training_code=finished["training_code"])
 
 
 def navigation_run(maze, algo, seed, args):
@@ -373,7 +377,8 @@ def navigation_run(maze, algo, seed, args):
     if runner.finished_folder(job) is not None:
         return True
     with runner.holding(study.results):
-        recorded = next((e for e in runner.saved_entries(study) if runner.is_run(e, job)), None)
+        recorded = next((e for e in runner.saved_entries(study) if runner.is_run(e, job)
+                         and runner.trained_by_this_code(e.get("training_code"))), None)
         result = runner.train(study, job, resume=True, recording=recorded is None)
     if result is None:
         print(f"downstream.py: the navigation run {job.run_dir} failed (its stdout.log)", flush=True)

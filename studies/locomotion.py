@@ -25,10 +25,12 @@ from functools import partial
 from pathlib import Path
 from typing import Literal
 
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+import code_paths  # noqa: E402,F401  (before numpy and torch: their kernels fixed, as in rest.py)
+
 import numpy as np
 import tyro
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 import rest  # noqa: E402
 import runs  # noqa: E402
 from studies.plumbing import runner  # noqa: E402

@@ -28,10 +28,12 @@ from functools import partial
 from pathlib import Path
 from typing import Literal
 
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+import code_paths  # noqa: E402,F401  (before numpy and torch: their kernels fixed, as in rest.py)
+
 import numpy as np
 import tyro
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 import mazes  # noqa: E402
 import rest  # noqa: E402
 import runs  # noqa: E402
@@ -70,6 +72,8 @@ class Args(runner.Options):
     runs of other flags are other runs, in other folders"""
 
 
+# what only a study's end writes, kept from the file it replaces until the next study's end (report_of)
+KEPT = ("workers", "failed", "reused", "exploration_degradation", "wall_seconds")
 # the authors' code's RND (docs/implementation_details.md, rest.py detail 4)
 AUTHORS_RND = ("--rnd-target authors --model-hidden 512 --rnd-output-dim 5 --rnd-error mean --model-learning-rate "
                "0.01 --model-steps 80")
@@ -133,7 +137,7 @@ def report_of(runs, previous, args, **extra):
                   aggregates=aggregate(here), curves=curves(here), **extra)
     kept = previous if (previous.get("total_timesteps"), previous.get("rest_args")) == (
         args.total_timesteps, args.rest_args or None) else {}
-    report.update({key: value for key, value in kept.items() if key not in report and key != "runs"})
+    report.update({key: kept[key] for key in KEPT if key in kept and key not in report})
     report["runs"] = sorted(runs, key=lambda r: (r["total_timesteps"], r["seed"], r["maze"], ALGOS.index(r["algo"])
                                                  if r["algo"] in ALGOS else 0))
     return report

@@ -89,7 +89,8 @@ def entry_of(job, finished):
     """A finished run's line in RESULTS: the cell, its SC and MI repeats, its training code id, its training time."""
     result = runner.evaluation(job.run_dir)
     return dict(job.key, env_steps=result["env_steps"], state_coverage_repeats=result["state_coverage_repeats"],
-                mutual_information_repeats=result["mutual_information_repeats"], training_code=finished["training_code"],
+                mutual_information_repeats=result["mutual_information_repeats"],
+                training_code=finished["training_code"],
                 train_seconds=runs.training_seconds(job.run_dir), run_dir=job.run_dir)
 
 

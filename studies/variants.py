@@ -18,12 +18,12 @@ import runpy
 import sys
 from pathlib import Path
 
-import gymnasium as gym
-import numpy as np
-from gymnasium.envs.mujoco.half_cheetah_v4 import HalfCheetahEnv
-
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))  # the entry points name this module as studies.variants
+import code_paths  # noqa: E402,F401  (before numpy and torch: their kernels fixed, as in rest.py)
+import gymnasium as gym  # noqa: E402
+import numpy as np  # noqa: E402
+from gymnasium.envs.mujoco.half_cheetah_v4 import HalfCheetahEnv  # noqa: E402
 X_COPIES = 10
 
 

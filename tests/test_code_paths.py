@@ -72,3 +72,17 @@ def test_mkl_and_openblas_run_the_branches_every_cpu_maker_shares_whatever_the_e
     branches = set(re.findall(r"CNR:([A-Z0-9_]+)", output))
     assert branches == {"COMPATIBLE"}, output[-2000:]
     assert re.findall(r"Core: (\w+)", output) == ["Haswell"], output[-2000:]
+
+
+def test_numpy_imported_before_code_paths_is_reported_as_not_fixed():
+    """numpy picks its kernels (and OpenBLAS its core) when imported: a process that imports it before code_paths
+    runs the CPU's own choice, so its eval.json must not say the paths were fixed, and settle() says why."""
+    program = ("import numpy, code_paths; print(code_paths.in_use()['fixed']); code_paths.settle()")
+    env = {key: value for key, value in os.environ.items() if key != "REST_NATIVE_CODE_PATHS"}
+    ran = subprocess.run([sys.executable, "-c", program], capture_output=True, text=True, timeout=120, cwd=ROOT,
+                         env=env)
+    assert ran.returncode == 0 and ran.stdout.split() == ["False"], ran.stdout + ran.stderr
+    assert "numpy was imported before code_paths" in ran.stderr
+    first = subprocess.run([sys.executable, "-c", program.replace("numpy, code_paths", "code_paths, numpy")],
+                           capture_output=True, text=True, timeout=120, cwd=ROOT, env=env)
+    assert first.returncode == 0 and first.stdout.split() == ["True"] and "note" not in first.stderr, first.stderr

@@ -143,9 +143,9 @@ def without_times(entries):
 
 
 def test_a_killed_study_keeps_its_finished_entries_and_goes_on_to_the_same_results(tiny_run, tmp_path, monkeypatch):
-    """The study: each method x seed is a runner job, written as it finishes with the rest.py that trained it, two at
-    a time with --workers 2; --skip-existing reuses those, computes the rest, and trains again an entry without its
-    rest.py (an older study's)."""
+    """The study: each method x seed is a runner job, written as it finishes with the code that trained it, two at a
+    time with --workers 2; --skip-existing reuses those, computes the rest, and trains again an entry without its
+    training code id (an older study's)."""
     flags = ["--runs", f"tiny={tiny_run}", "--seeds", "1", "--total-timesteps", "600", "--num-envs", "8",
              "--controller-steps", "3", "--flat-steps", "25", "--eval-every", "300"]
     (tmp_path / "through").mkdir()
@@ -159,7 +159,7 @@ def test_a_killed_study_keeps_its_finished_entries_and_goes_on_to_the_same_resul
         iteration = 8 * (25 if entry["method"] == "flat" else 3 * 10)  # at most this many env steps
         assert 600 <= entry["env_steps"] < 600 + iteration and [p["env_steps"] for p in entry["curve"]][0] == 0
         assert len(entry["curve"]) == 3 and 0 <= entry["success"] <= 1 and entry["far_success"] is None
-        assert entry["training_code"] == runner.training_code()
+        assert entry["training_code"] == runner.training_code(extra=("studies/downstream.py",))  # its own PPO too
     assert 0 <= through["entries"]["tiny/1"]["any_skill_success"] <= 1 and through["failed"] == []
 
     train, calls = subprocess.run, []

@@ -80,8 +80,8 @@ def test_help_names_every_algorithm_and_the_default_budget():
 
 def test_a_finished_run_folder_of_this_code_is_reused_and_any_other_run_starts_afresh(tmp_path, monkeypatch):
     """--skip-existing keeps a run whose folder holds a finished run (finished.json) of the job's own command,
-    started by this rest.py; any other run starts afresh, with the algorithm's rest.py --algo, one thread, and the
-    blob id of the rest.py it was started with."""
+    started by this training code; any other run starts afresh, with the algorithm's rest.py --algo, one thread,
+    and the id of the training code it was started with."""
     monkeypatch.chdir(tmp_path)
     launched = []
 
@@ -103,7 +103,8 @@ def test_a_finished_run_folder_of_this_code_is_reused_and_any_other_run_starts_a
     job = navigation.job("DoorMaze", "diayn-i", 1, finished)
     directory = job.run_dir
     os.makedirs(directory)
-    Path(directory, "study_command.json").write_text(json.dumps(dict(command=job.command, training_code=training_code())))
+    started = dict(command=job.command, training_code=training_code())
+    Path(directory, "study_command.json").write_text(json.dumps(started))
     study = navigation.study(finished)
     [entry], _ = runner.run(study, [job], finished)  # no finished.json: not a finished run
     assert (entry["fresh"], entry["reused"]) == (True, False) and len(launched) == 1
@@ -213,8 +214,8 @@ def test_a_run_recorded_on_its_own_keeps_what_only_the_study_s_end_writes(tmp_pa
 
     def entry(seed, budget=38400):
         history = [dict(env_steps=budget, state_coverage_repeats=[0.5] * 3, mutual_information_repeats=[1.0] * 3)]
-        return dict(fake_run("DoorMaze", "rest", seed, [0.5] * 3, [1.0] * 3), total_timesteps=budget, training_code="blob",
-                    train_seconds=1.0, history=history)
+        return dict(fake_run("DoorMaze", "rest", seed, [0.5] * 3, [1.0] * 3), total_timesteps=budget,
+                    training_code="blob", train_seconds=1.0, history=history)
 
     def report():
         with open(tmp_path / "results" / "navigation.json") as f:

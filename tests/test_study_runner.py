@@ -1,6 +1,6 @@
 """Tests of studies/plumbing/runner.py, what every study shares: one study at a time per results file, a bad results
 file refused before anything trains, a run recorded once and never also listed as failed, run folders another
-process holds left alone, and reuse of a recorded run only by the rest.py that trained it (or one declared
+process holds left alone, and reuse of a recorded run only by the training code that trained it (or code declared
 equivalent)."""
 
 import fcntl
@@ -171,6 +171,24 @@ def test_an_edit_to_any_module_training_reads_changes_the_training_code_id(tmp_p
     with open(tmp_path / name, "a") as f:
         f.write("\n")
     assert training_code(tmp_path) != before
+
+
+def test_every_project_module_a_run_executes_is_in_the_training_code():
+    """The id covers what a run executes: every module of the project that rest.py (and studies/variants.py, the
+    HalfCheetah study's entry point) imports is one of runs.TRAINING_CODE."""
+    program = """
+import os, sys
+import rest, studies.variants
+root = os.getcwd()
+files = [getattr(module, "__file__", None) or "" for module in list(sys.modules.values())]
+print("\\n".join(sorted(os.path.relpath(f, root) for f in files
+                        if os.path.isabs(f) and f.startswith(root + os.sep) and ".venv" not in f)))
+"""
+    ran = subprocess.run([sys.executable, "-c", program], capture_output=True, text=True, timeout=120, cwd=ROOT)
+    assert ran.returncode == 0, ran.stderr
+    imported = {path for path in ran.stdout.split() if not path.endswith("__init__.py")}
+    assert {"rest.py", "mazes.py", "studies/variants.py"} <= imported
+    assert imported <= set(TRAINING_CODE), imported - set(TRAINING_CODE)
 
 
 def test_an_edited_rest_py_is_not_served_the_numbers_of_the_rest_py_that_recorded_them(tmp_path, monkeypatch):

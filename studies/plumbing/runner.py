@@ -62,6 +62,9 @@ class Job:
     run_dir: str
     command: list
     """the script and its flags (rest.py or studies/variants.py); the runner starts it with this Python"""
+    code: tuple = ()
+    """the study's own files that the command runs besides the training code (studies/downstream.py for its
+    --one-run jobs): their blobs join the run's training code id, so an edit to them trains it again"""
 
 
 @dataclass
@@ -90,12 +93,12 @@ class Study:
 
 
 # ----------------------------------------------------------------------------- which code trained a run
-def trained_by_this_code(code):
-    """Whether a run of training code `code` (runs.training_code: rest.py and the modules it trains with) has the
-    numbers this code would train: the same id, or one from which benchmarks/equivalent.json's from -> to links
-    (each a recorded equivalence check) reach this one."""
+def trained_by_this_code(code, extra=()):
+    """Whether a run of training code `code` (runs.training_code: rest.py and the modules it trains with, and the
+    `extra` files of its job) has the numbers this code would train: the same id, or one from which
+    benchmarks/equivalent.json's from -> to links (each a recorded equivalence check) reach this one."""
     links = json.loads(EQUIVALENT.read_text())["equivalent"] if EQUIVALENT.is_file() else []
-    seen, current = set(), training_code()
+    seen, current = set(), training_code(extra=extra)
     while code not in seen:
         if code == current:
             return True
@@ -216,13 +219,13 @@ def conduct(study, jobs, options, extra=lambda runs: {}):
 
 
 # ----------------------------------------------------------------------------- one run
-def start_or_resume(command, run_dir, resume):
+def start_or_resume(command, run_dir, resume, code=()):
     """The command that trains the run in run_dir. With resume (a study's --skip-existing), where run_dir holds a
     checkpoint of a run started by this very command with this training code (a study stopped in the middle of it),
     `--resume run_dir`: rest.py goes on from its last checkpoint exactly as if it had not stopped. Otherwise
     run_dir is emptied and `command` starts afresh (STARTED records it); None where another process holds run_dir.
-    The interpreter, command[0], may differ."""
-    started = dict(command=command[1:], training_code=training_code())
+    The interpreter, command[0], may differ; `code`: the job's own files (Job.code)."""
+    started = dict(command=command[1:], training_code=training_code(extra=code))
     path = os.path.join(run_dir, STARTED)
     if resume and os.path.isfile(os.path.join(run_dir, "checkpoint.pt")) and read_json(path) == started:
         return command[:2] + ["--resume", run_dir]
@@ -274,7 +277,7 @@ def finished_folder(job):
     started, finished = read_json(os.path.join(job.run_dir, STARTED)), read_json(os.path.join(job.run_dir, FINISHED))
     if started is None or finished is None or started["command"] != job.command:
         return None
-    return finished if trained_by_this_code(started.get("training_code")) else None
+    return finished if trained_by_this_code(started.get("training_code"), job.code) else None
 
 
 def ended(study, job, code, seconds, resumed=False, recording=True):
@@ -299,7 +302,7 @@ def start(study, job, resume):
     its folder is held."""
     if not study.before(job):
         return None
-    command = start_or_resume([sys.executable, *job.command], job.run_dir, resume)
+    command = start_or_resume([sys.executable, *job.command], job.run_dir, resume, job.code)
     if command is None:
         print(f"FAILED {job.name}: {job.run_dir} is in use by another process; left as it is", flush=True)
     return command
@@ -329,7 +332,7 @@ def reusable_entries(study, jobs, options):
     saved = saved_entries(study) if options.skip_existing else []
     for job in jobs:
         entry = next((e for e in saved if is_run(e, job) and study.reusable(job, e)), None)
-        if entry is not None and not trained_by_this_code(entry.get("training_code")):
+        if entry is not None and not trained_by_this_code(entry.get("training_code"), job.code):
             entry, stale = None, stale + 1
         finished = finished_folder(job) if entry is None and options.skip_existing else None
         if finished is not None:
