@@ -3,6 +3,7 @@ studies/locomotion.py ships in results/checkpoints (or any folder of runs named 
 
     python studies/figure5.py                                  # Hopper-v4, HalfCheetah-v4, Walker2d-v4
     python studies/figure5.py --env-ids Hopper-v4 --frames 8
+    python studies/figure5.py --no-strips                      # what the skills do, no rendering (no GL needed)
 
 For each robot, the ReST skills that differ most (the one ending furthest forward, the one ending furthest
 backward, and the one whose final x is the median of the rest) and, for contrast, the DIAYN skill that goes
@@ -10,6 +11,11 @@ furthest (max |x|), each a row of frames at equal time steps of one episode. The
 `rest.py --eval RUN --capture-video` records (videos/skill_<i>.mp4: its seeds, its action noise); only the
 frames drawn are rendered, so a robot's strips take seconds where its videos take minutes. Needs a headless GL
 backend (MUJOCO_GL=egl or osmesa). Writes results/figure5_<robot>.png.
+
+What Figure 5's caption names (running, flipped running, backflip, dashing), measured: every skill's 3 evaluation
+rollouts (the ones of its eval.json, runner.evaluation_rollouts) of every run there (ReST, DIAYN, DADS), each given
+the first of BEHAVIOURS it shows (behaviour). Writes results/figure5.json (every rollout's measures) and prints per
+robot how many rollouts, of which skills, show each (`python studies/tables.py figure5` prints it from the file).
 """
 
 import os
@@ -18,7 +24,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-import code_paths  # noqa: E402,F401  (before numpy and torch: their kernels fixed, as in rest.py)
+import code_paths  # noqa: E402  (before numpy and torch: their kernels fixed, as in rest.py)
 
 import gymnasium as gym
 import numpy as np
@@ -28,7 +34,16 @@ import tyro
 import rest  # noqa: E402  (first: it sets MUJOCO_GL, which mujoco reads when imported)
 import mujoco  # noqa: E402
 from studies.plumbing.figures import plt, save  # noqa: E402
-from studies.plumbing.runner import evaluation  # noqa: E402
+from studies.plumbing.runner import evaluation, evaluation_rollouts, write_json  # noqa: E402
+from studies.plumbing.stats import markdown  # noqa: E402
+
+# What a rollout does, the first that holds (docs/implementation_details.md, the studies' own choices 7). The pitch is
+# the torso's angle (the planar robots' third coordinate, rooty: positive tips it forward, nose or top down).
+BEHAVIOURS = ("backflip", "front flip", "travels upside down", "travels forward", "travels backward", "dash",
+              "in place")
+TRAVEL = 2.0  # metres from its start at the end: a rollout that travels (the caption's running, flipped running)
+DASH = 1.0  # a dash covers at least this many metres at this many metres per second, and ends before half the limit
+ALGOS = {"rest": "ReST", "diayn": "DIAYN", "dads": "DADS"}
 
 
 @dataclass
@@ -40,6 +55,10 @@ class Args:
     """frames per strip, at equal time steps from the first to the last of the episode"""
     pixels: int = 160
     """height and width of each frame in the figure"""
+    strips: bool = True
+    """draw the film strips (a GL backend); without, only what the skills do (results/figure5.json)"""
+    output: str = "results/figure5.json"
+    """where every rollout's measures go"""
 
 
 def chosen_skills(result):
@@ -128,8 +147,67 @@ def draw(env_id, args):
     return path
 
 
+def behaviour(path, dt, time_limit):
+    """One rollout's measures ([T+1, obs], x first and the pitch third, as rest.py's MuJoCo rollouts keep them) and
+    its behaviour: a full backward turn of the torso (nose up and over) or a full forward one; TRAVEL metres or more
+    upside down (|pitch| past 90 degrees) most of the time; TRAVEL metres or more forward or backward in an episode
+    of at least half the time limit; a dash (DASH); else in place."""
+    x, pitch = path[:, 0], path[:, 2]
+    steps, turned, distance = len(path) - 1, (pitch - pitch[0]) / (2 * np.pi), float(x[-1] - x[0])
+    measures = dict(distance=distance, steps=steps, speed=distance / (steps * dt),
+                    backward_turns=max(0.0, float(-turned.min())), forward_turns=max(0.0, float(turned.max())),
+                    flipped=float(np.mean(np.cos(pitch) < 0)))
+    shows = (measures["backward_turns"] >= 1, measures["forward_turns"] >= 1,
+             abs(distance) >= TRAVEL and measures["flipped"] > 0.5,
+             distance >= TRAVEL and steps >= time_limit / 2, distance <= -TRAVEL and steps >= time_limit / 2,
+             abs(distance) >= DASH and abs(measures["speed"]) >= DASH and steps < time_limit / 2, True)
+    return dict(measures, behaviour=BEHAVIOURS[shows.index(True)])
+
+
+def behaviours(run_dir):
+    """Per skill, the behaviour of each of its 3 evaluation rollouts; and the env's time step, time limit and the
+    pitch beyond which its episodes end (gymnasium's healthy_angle_range; None: they never end by falling)."""
+    args, training, views = rest.load_run(run_dir)
+    env = gym.make(args.env_id)
+    physics, limit = env.unwrapped, env.spec.max_episode_steps
+    rollouts = evaluation_rollouts((args, training, views), 3)
+    env.close()
+    ends = getattr(physics, "_healthy_angle_range", None) if getattr(physics, "_terminate_when_unhealthy", 0) else None
+    return dict(dt=physics.dt, time_limit=limit, ends_beyond_pitch=list(ends) if ends else None,
+                skills=[[behaviour(path, physics.dt, limit) for path in skill] for skill in rollouts])
+
+
+def behaviour_table(env_id, runs):
+    """Per behaviour, per algorithm: its rollouts of all (and the skills they are of) that show it."""
+    def cell(run, name):
+        skills = [i for i, skill in enumerate(run["skills"]) if any(r["behaviour"] == name for r in skill)]
+        count = sum(r["behaviour"] == name for skill in run["skills"] for r in skill)
+        total = sum(map(len, run["skills"]))
+        return f"{count}/{total}" + (f" (skill{'s' * (len(skills) > 1)} {', '.join(map(str, skills))})" if skills
+                                     else "")
+    return markdown([env_id] + [ALGOS.get(a, a) for a in runs], [[name] + [cell(run, name) for run in runs.values()]
+                                                                for name in BEHAVIOURS])
+
+
+def printed_tables(report):
+    """What `studies/tables.py figure5` prints: a behaviour table per robot."""
+    return "\n\n".join(behaviour_table(env_id, runs) for env_id, runs in report["robots"].items())
+
+
 def main(args):
-    return [draw(env_id, args) for env_id in args.env_ids]
+    report = dict(checkpoints=args.checkpoints, thresholds=dict(travel=TRAVEL, dash=DASH), robots={})
+    for env_id in args.env_ids:
+        found = {algo: os.path.join(args.checkpoints, f"{env_id}__{algo}") for algo in ALGOS}
+        report["robots"][env_id] = {algo: behaviours(folder) for algo, folder in found.items()
+                                    if os.path.isfile(os.path.join(folder, "checkpoint.pt"))}
+    report["robots"] = {env_id: runs for env_id, runs in report["robots"].items() if runs}
+    if not report["robots"]:
+        print(f"figure5.py: error: --checkpoints {args.checkpoints!r} holds no run of {', '.join(args.env_ids)} "
+              "(folders <env>__<algo> with a checkpoint.pt)", file=sys.stderr)
+        sys.exit(2)
+    write_json(args.output, dict(report, code_paths=code_paths.in_use()))
+    print(printed_tables(report) + f"\nwrote {args.output}")
+    return [draw(env_id, args) for env_id in report["robots"]] if args.strips else []
 
 
 if __name__ == "__main__":

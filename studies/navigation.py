@@ -233,6 +233,22 @@ def improvement_table(report):
     return markdown(["P(ReST > it), SC / MI"] + mazes, rows)
 
 
+def networks_table(report):
+    """Section 4.1's shared against independent networks: per maze, P(X-i > X) in SC and in MI, the share of seed pairs
+    in which the algorithm with a network per skill has the higher value, for DIAYN and DADS."""
+    table = report["aggregates"]
+    mazes = maze_order(table)
+
+    def text(m, shared):
+        pair = [table[m].get(a) for a in (f"{shared}-i", shared)]
+        if None in pair:
+            return ""
+        seeds = {metric: [list(c[metric]["per_seed"].values()) for c in pair] for metric in METRICS}
+        return " / ".join(f"{probability_of_improvement(*seeds[metric]):.2f}" for metric in METRICS)
+    rows = [[f"{LABELS[a + '-i']} against {LABELS[a]}"] + [text(m, a) for m in mazes] for a in ("diayn", "dads")]
+    return markdown(["P(one network per skill > one for all), SC / MI"] + mazes, rows)
+
+
 def millions(steps):
     return f"{steps / 1e6:g}M"
 
@@ -270,11 +286,11 @@ def rnd_table(report, other, metric):
                                                    "diayn": "DIAYN"})
 
 
-def printed_tables(report, improvement=False, other=None, other_path=None):
+def printed_tables(report, improvement=False, other=None, other_path=None, networks=False):
     """What `studies/tables.py navigation` prints: the SC and MI tables (beside `other`'s budget, read from
-    other_path, where given) under a line of the budget and seeds, or the improvement table."""
-    if improvement:
-        return improvement_table(report)
+    other_path, where given) under a line of the budget and seeds, the improvement table, or the networks table."""
+    if improvement or networks:
+        return improvement_table(report) if improvement else networks_table(report)
     seeds = sorted({run["seed"] for run in report["runs"] if run["total_timesteps"] == report["total_timesteps"]})
     if other is None:
         head = f"{report['total_timesteps']:,} env steps, seeds {seeds}"

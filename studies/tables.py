@@ -4,6 +4,7 @@ from a results file.
 
     python studies/tables.py navigation                       # Figure 4: SC and MI with 95% intervals over seeds
     python studies/tables.py navigation --improvement         # ReST's probability of improvement, per maze
+    python studies/tables.py navigation --networks            # a network per skill against one for all (DIAYN, DADS)
     python studies/tables.py navigation --file results/navigation_10M.json
     python studies/tables.py navigation --file results/navigation_10M.json --against results/navigation.json
                                                               # both budgets side by side, on the same seeds
@@ -13,6 +14,7 @@ from a results file.
                                                               # a table per budget and rest.py flags in the file
     python studies/tables.py halfcheetah                      # the HalfCheetah tests: every arm beside its controls
     python studies/tables.py sensitivity                      # ReST's and DIAYN's 3 x 3 grids per maze, and the claim
+    python studies/tables.py figure5                          # what every shipped skill's rollouts do, per robot
     python studies/tables.py changes --file results/navigation.json --against OLD.json
                                                               # every mean of a results file beside an older one's
 
@@ -29,19 +31,22 @@ from typing import Literal, Optional
 import tyro
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-from studies import halfcheetah, locomotion, navigation, sensitivity  # noqa: E402
+from studies import figure5, halfcheetah, locomotion, navigation, sensitivity  # noqa: E402
 from studies.plumbing.stats import markdown  # noqa: E402
 
 
 @dataclass
 class Args:
-    study: tyro.conf.Positional[Literal["navigation", "locomotion", "halfcheetah", "sensitivity", "changes"]]
-    """which results file's table: navigation, locomotion, halfcheetah or sensitivity (results/<study>.json); changes:
+    study: tyro.conf.Positional[Literal["navigation", "locomotion", "halfcheetah", "sensitivity", "figure5", "changes"]]
+    """which results file's table: navigation, locomotion, halfcheetah, sensitivity or figure5 (results/<study>.json); changes:
     every mean over seeds of --file beside the same one in --against (the same study, another version of it)"""
     file: Optional[str] = None
     """another results file of the same study (e.g. results/navigation_10M.json)"""
     improvement: bool = False
     """navigation: ReST's probability of improvement over each algorithm (share of seed pairs it wins) instead"""
+    networks: bool = False
+    """navigation: the probability that a network per skill beats one for all (DIAYN-i against DIAYN, DADS-i against
+    DADS) instead"""
     against: Optional[str] = None
     """navigation: a results file of another budget (e.g. results/navigation.json), shown beside --file's on --file's
     seeds"""
@@ -86,10 +91,10 @@ def main(args):
     report = read(args.file or f"results/{args.study}.json", "--file")
     if args.study == "navigation":
         other = read(args.against, "--against") if args.against and not args.improvement else None
-        print(navigation.printed_tables(report, args.improvement, other, args.against))
+        print(navigation.printed_tables(report, args.improvement, other, args.against, args.networks))
     else:
         print(dict(locomotion=locomotion.locomotion_tables, halfcheetah=halfcheetah.halfcheetah_table,
-                   sensitivity=sensitivity.printed_tables)[args.study](report))
+                   sensitivity=sensitivity.printed_tables, figure5=figure5.printed_tables)[args.study](report))
 
 
 if __name__ == "__main__":

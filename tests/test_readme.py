@@ -127,6 +127,22 @@ def expected_claims():
     finetune = results("finetune_hopper.json")["summary"]
     ppo = results("ppo_check.json")["summary"]["Hopper-v4"]
 
+    def independent_wins(maze, family):  # P(X-i > X) in SC over seed pairs
+        from studies.plumbing.stats import probability_of_improvement
+        return probability_of_improvement(*(list(nav[maze][a][sc]["per_seed"].values()) for a in (f"{family}-i", family)))
+    # "DADS-i covers more than DADS in every seed pair on every maze", "DIAYN more than DIAYN-i"
+    assert all(independent_wins(maze, "dads") == 1 for maze in nav)
+    diayn_i_wins = [independent_wins(maze, "diayn") for maze in nav]
+    assert max(diayn_i_wins) < 0.5
+    behaviours = results("figure5.json")["robots"]
+    kinds = {(robot, algo): {r["behaviour"] for skill in run["skills"] for r in skill}
+             for robot, runs in behaviours.items() for algo, run in runs.items()}
+    # "ReST's skills hop forward and dash, DIAYN's and DADS's stay in place; no skill of any method flips"
+    assert {"travels forward", "dash"} <= kinds["Hopper-v4", "rest"]
+    assert kinds["Hopper-v4", "diayn"] == kinds["Hopper-v4", "dads"] == {"in place"}
+    assert not any(found & {"backflip", "front flip"} for found in kinds.values())
+    tilt = behaviours["Hopper-v4"]["rest"]["ends_beyond_pitch"]
+
     def x_cells(robot, algo):
         return cell(robots[robot][algo]["x_coverage"], 1)
 
@@ -146,6 +162,10 @@ def expected_claims():
         "ReST's MI is comparable to DIAYN's": [
             f"by {min(mi_gaps):.2f}-{max(mi_gaps):.2f}", cell(nav["9RoomMaze"]["rest"][mi]),
             cell(nav["9RoomMaze"]["diayn"][mi])],
+        "one network per skill is \"not so different\"": [
+            f"(CenterMaze {nav['CenterMaze']['dads-i'][sc]['mean']:.2f} against {nav['CenterMaze']['dads'][sc]['mean']:.2f})",
+            f"(P(DIAYN-i > DIAYN) {min(diayn_i_wins):.2f}-{max(diayn_i_wins):.2f})"],
+        "running, flipped running, backflip and dashing skills": [f"past {tilt[1]:g} rad of tilt"],
         "ReST needs more samples than DIAYN": [
             cell(long["DoorMaze"]["rest"][mi]), cell(long["DoorMaze"]["diayn"][mi]),
             f"levels off at {cell(long['9RoomMaze']['rest'][mi])}, {-gap(long, '9RoomMaze', 'diayn', mi):.2f} below"],

@@ -283,3 +283,42 @@ def test_changes_sets_every_mean_over_seeds_of_a_results_file_beside_an_older_on
     assert out.strip() == tables.changes(newer, older)
     alone = subprocess.run(command, capture_output=True, text=True)
     assert alone.returncode == 2 and len(alone.stderr.strip().splitlines()) == 1 and "--against" in alone.stderr
+
+
+def test_networks_table_gives_the_share_of_seed_pairs_a_network_per_skill_wins():
+    runs = [fake_run("CenterMaze", "dads", 1, 0.4, 1.2), fake_run("CenterMaze", "dads", 2, 0.5, 1.3),
+            fake_run("CenterMaze", "dads-i", 1, 0.9, 1.0), fake_run("CenterMaze", "dads-i", 2, 0.45, 1.4),
+            fake_run("CenterMaze", "diayn", 1, 0.5, 2.0)]
+    lines = navigation.networks_table(dict(aggregates=navigation.aggregate(runs))).splitlines()
+    assert lines[0] == "| P(one network per skill > one for all), SC / MI | CenterMaze |"
+    assert lines[2] == "| DIAYN-i against DIAYN |  |"  # no DIAYN-i run: nothing to compare
+    # SC: 0.9 beats both, 0.45 beats 0.4 only -> 3/4; MI: 1.0 beats neither, 1.4 beats both -> 2/4
+    assert lines[3] == "| DADS-i against DADS | 0.75 / 0.50 |"
+
+
+def test_the_docs_networks_table_and_its_numbers_are_the_shipped_results_file_s():
+    """docs/results.md's table of a network per skill against one for all is what `python studies/tables.py navigation
+    --networks` prints from results/navigation.json, and the SC means its text quotes are the file's."""
+    with open(os.path.join(ROOT, "results", "navigation.json")) as f:
+        report = json.load(f)
+    printed = navigation.networks_table(report)
+    with open(os.path.join(ROOT, "docs", "results.md")) as f:
+        text = f.read()
+    assert table_in(text, printed.splitlines()[0]) == printed
+    docs = " ".join(text.split())
+    sc = {m: {a: f"{c['state_coverage']['mean']:.2f}" for a, c in per.items()} for m, per in report["aggregates"].items()}
+    for maze in ("CenterMaze", "4RoomMaze"):
+        assert f"{sc[maze]['dads-i']} against {sc[maze]['dads']} on {maze}" in docs
+
+
+def test_the_docs_figure5_tables_are_the_shipped_results_file_s():
+    """docs/results.md's tables of what the shipped skills do are what `python studies/tables.py figure5` prints from
+    results/figure5.json, row for row, one per robot."""
+    from studies import figure5
+    with open(os.path.join(ROOT, "results", "figure5.json")) as f:
+        printed = figure5.printed_tables(json.load(f)).split("\n\n")
+    with open(os.path.join(ROOT, "docs", "results.md")) as f:
+        docs = f.read()
+    assert len(printed) == 3
+    for table in printed:
+        assert table_in(docs, table.splitlines()[0]) == table
