@@ -22,7 +22,7 @@ so that a change of the machine's load hits all alike. rest.py chooses its torch
 
 Prints env-steps/s per N and algorithm (the mean over the repeats) and each algorithm's ratio to its own speed at
 N = 10 (at the smallest N where 10 is not in --num-skills-list). Writes, in ./results:
-    skills_sps.json   every run's env-steps/s, the means, the ratios, the budgets
+    skills_sps.json   every run's env-steps/s, the means, the ratios, the budgets, the training code and code paths
     skills_sps.png    env-steps/s against N (log x axis), one line per algorithm, every repeat a dot
 """
 
@@ -45,6 +45,7 @@ import numpy as np  # noqa: E402
 import tyro  # noqa: E402
 
 import rest  # noqa: E402
+from runs import training_code  # noqa: E402
 
 BATCH = rest.PRESETS["maze"]["num_envs"] * rest.PRESETS["maze"]["num_steps"]  # env steps of one PPO iteration
 ENV_ID = "DoorMaze-v0"
@@ -107,13 +108,14 @@ def main(options):
     print(f"{ENV_ID}, {options.iterations_per_skill} PPO iterations per skill, {options.repeats} repeats; env steps "
           "per run: "
           + ", ".join(f"N = {n}: {budget(n, options.iterations_per_skill):,}" for n in ns), flush=True)
-    runs, threads = {algo: {n: [] for n in ns} for algo in algos}, set()
+    runs, threads, paths = {algo: {n: [] for n in ns} for algo in algos}, set(), []
     for repeat in range(options.repeats):
         for n in ns:
             for algo in algos:
                 run = timed(algo, n, budget(n, options.iterations_per_skill), options.seed)
                 runs[algo][n].append(training_rate(run))
                 threads.add(run["threads"])
+                paths += [run["code_paths"]] if run["code_paths"] not in paths else []
                 print(f"  repeat {repeat + 1}, N = {n:>3}, {labels[algo]:<8} {runs[algo][n][-1]:>9,.0f} env-steps/s",
                       flush=True)
     speeds = {algo: {str(n): dict(runs=values, mean=float(np.mean(values))) for n, values in per_n.items()}
@@ -136,7 +138,8 @@ def main(options):
                   timing="training only: rest.main's wall time less its final evaluation, each run in a process of "
                          "its own; env steps counted over the whole run, ReST's initial RND phase included; mean over "
                          "repeats",
-                  speeds=speeds)
+                  speeds=speeds, training_code=training_code(),
+                  code_paths=paths[0] if len(paths) == 1 else paths)  # every run's (eval.json's), once where alike
     if "rest" in algos and 10 in ns and 50 in ns:
         kept = speeds["rest"]["50"]["ratio_to_reference"]
         report["goal"] = dict(rest_50_over_10=kept, at_least=0.6, met=kept >= 0.6)

@@ -49,7 +49,7 @@ from runs import unset  # noqa: E402
 
 # One timed run in a process of its own: the rest.py of the tree in argv[1] with its own command line (argv[2:]).
 # Prints, as its last line, the run's env steps, the wall seconds of main(), the seconds of its evaluations in them,
-# and the torch threads it ran with.
+# the torch threads it ran with and its numerical code paths (eval.json's; None for a rest.py that records none).
 CHILD = """
 import json, os, sys, time
 folder = sys.argv[1]
@@ -75,7 +75,7 @@ start = time.perf_counter()
 result = rest.main(args)
 wall = time.perf_counter() - start
 print(json.dumps(dict(env_steps=result["env_steps"], wall=wall, evaluation=evaluation[0],
-                      threads=rest.torch.get_num_threads())))
+                      threads=rest.torch.get_num_threads(), code_paths=result.get("code_paths"))))
 """
 
 

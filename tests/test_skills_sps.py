@@ -8,6 +8,8 @@ import sys
 
 import pytest
 
+from runs import training_code
+
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 SCRIPT = os.path.join(ROOT, "benchmarks", "skills_sps.py")
 
@@ -27,6 +29,8 @@ def test_every_n_and_algorithm_gets_a_positive_speed_in_the_json_and_the_figure(
         assert all(len(cell["runs"]) == 1 and cell["mean"] > 0 for cell in per_n.values())
         assert per_n["2"]["ratio_to_reference"] == 1.0
     assert "goal" not in report  # only with N = 10 and 50 among the values
+    assert report["training_code"] == training_code()  # the code that was timed, and the paths of its runs
+    assert report["code_paths"]["MKL_CBWR"] == "COMPATIBLE" and report["code_paths"]["torch_threads"] == 1
     assert (tmp_path / "results" / "skills_sps.png").stat().st_size > 0
     assert "DIAYN-i env-steps/s" in result.stdout
 
