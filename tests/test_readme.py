@@ -229,6 +229,14 @@ def test_the_front_page_s_figure_and_install_numbers_are_the_results_files():
     seed_1 = {key: value["1"]["cells_50"] for key, value in navigation["exploration_degradation"].items()}
     assert f"DIAYN's skills visit {seed_1['diayn_training']:.0%} of the right room's 50 x 50 cells, (b) its " \
            f"converged skills {seed_1['diayn_converged']:.0%}, (c) ReST's {seed_1['rest_converged']:.0%}" in text
+    def seeds(shares):  # "1 and 5", "1-3"
+        numbers = [int(key) for key in shares if key.isdigit()]
+        consecutive = len(numbers) > 2 and numbers == list(range(numbers[0], numbers[-1] + 1))
+        return f"{numbers[0]}-{numbers[-1]}" if consecutive else " and ".join(map(str, numbers))
+    short = navigation["exploration_degradation"]["rest_converged"]
+    long = results("navigation_10M.json")["exploration_degradation"]["rest_converged"]
+    assert f"over seeds {seeds(short)}, {short['mean_cells_50']:.0%}; at 10M env steps (seeds {seeds(long)}), " \
+           f"{long['mean_cells_50']:.0%}" in text
     rest = navigation["aggregates"]["DoorMaze"]["rest"]["state_coverage"]
     seeds = rest["per_seed"].values()
     assert f"(SC {cell(rest)} over {len(seeds)} seeds; single seeds {min(seeds):.2f}-{max(seeds):.2f})" in text
