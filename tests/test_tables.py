@@ -322,3 +322,14 @@ def test_the_docs_figure5_tables_are_the_shipped_results_file_s():
     assert len(printed) == 3
     for table in printed:
         assert table_in(docs, table.splitlines()[0]) == table
+
+
+def test_the_command_prints_the_networks_and_figure5_tables_from_the_shipped_files():
+    script = os.path.join(ROOT, "studies", "tables.py")
+    networks = subprocess.run([sys.executable, script, "navigation", "--networks"], cwd=ROOT, capture_output=True,
+                              text=True, check=True).stdout
+    assert networks.startswith("| P(one network per skill > one for all), SC / MI | DoorMaze |")
+    behaviours = subprocess.run([sys.executable, script, "figure5"], cwd=ROOT, capture_output=True, text=True,
+                                check=True).stdout
+    assert [line.split(" | ")[0] for line in behaviours.splitlines() if line.startswith("| ") and " | ReST |" in line] \
+        == ["| Hopper-v4", "| HalfCheetah-v4", "| Walker2d-v4"]
