@@ -166,10 +166,14 @@ def behaviour(path, dt, time_limit):
 
 def behaviours(run_dir):
     """Per skill, the behaviour of each of its 3 evaluation rollouts; and the env's time step, time limit and the
-    pitch beyond which its episodes end (gymnasium's healthy_angle_range; None: they never end by falling)."""
+    pitch beyond which its episodes end (gymnasium's healthy_angle_range; None: they never end by falling). None for
+    a robot whose third coordinate is not the torso's pitch (rooty), as Ant's and Swimmer's are not."""
     args, training, views = rest.load_run(run_dir)
     env = gym.make(args.env_id)
     physics, limit = env.unwrapped, env.spec.max_episode_steps
+    if physics.model.njnt < 3 or physics.model.joint(2).name != "rooty":  # Ant, Swimmer: no torso pitch there
+        env.close()
+        return None
     rollouts = evaluation_rollouts((args, training, views), 3)
     env.close()
     ends = getattr(physics, "_healthy_angle_range", None) if getattr(physics, "_terminate_when_unhealthy", 0) else None
@@ -201,13 +205,18 @@ def main(args):
         report["robots"][env_id] = {algo: behaviours(folder) for algo, folder in found.items()
                                     if os.path.isfile(os.path.join(folder, "checkpoint.pt"))}
     report["robots"] = {env_id: runs for env_id, runs in report["robots"].items() if runs}
-    if not report["robots"]:
+    drawn = list(report["robots"])
+    for env_id in [env_id for env_id, runs in report["robots"].items() if None in runs.values()]:
+        print(f"figure5.py: {env_id} has no torso pitch (rooty) to tell its behaviours by; its strips only")
+        del report["robots"][env_id]
+    if not drawn:
         print(f"figure5.py: error: --checkpoints {args.checkpoints!r} holds no run of {', '.join(args.env_ids)} "
               "(folders <env>__<algo> with a checkpoint.pt)", file=sys.stderr)
         sys.exit(2)
-    write_json(args.output, dict(report, code_paths=code_paths.in_use()))
-    print(printed_tables(report) + f"\nwrote {args.output}")
-    return [draw(env_id, args) for env_id in report["robots"]] if args.strips else []
+    if report["robots"]:
+        write_json(args.output, dict(report, code_paths=code_paths.in_use()))
+        print(printed_tables(report) + f"\nwrote {args.output}")
+    return [draw(env_id, args) for env_id in drawn] if args.strips else []
 
 
 if __name__ == "__main__":

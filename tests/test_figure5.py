@@ -121,3 +121,9 @@ def test_without_strips_the_script_writes_the_behaviours_and_prints_their_table(
     empty = subprocess.run([sys.executable, os.path.join(ROOT, "studies", "figure5.py"), "--checkpoints",
                             str(tmp_path / "none"), "--no-strips"], cwd=tmp_path, capture_output=True, text=True)
     assert empty.returncode == 2 and len(empty.stderr.strip().splitlines()) == 1 and "none" in empty.stderr
+
+
+def test_a_robot_without_a_torso_pitch_gets_no_behaviours(tmp_path):
+    """Swimmer's (and Ant's) third coordinate is not rooty: behaviours says so (None) instead of reading it as one."""
+    rest.main(tiny_args(tmp_path, "Swimmer-v4", num_skills=2, run_name="Swimmer-v4__rest"))
+    assert figure5.behaviours(tmp_path / "Swimmer-v4__rest") is None
