@@ -51,7 +51,7 @@ from pathlib import Path
 from typing import Literal
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-import code_paths  # noqa: E402,F401  (before numpy and torch: their kernels fixed, as in rest.py)
+import code_paths  # noqa: E402  (before numpy and torch: their kernels fixed, as in rest.py)
 
 import gymnasium as gym
 import numpy as np
@@ -361,7 +361,8 @@ def job(maze_name, maze, env_id, method, folder, seed, args):
 
 
 def entry_of(job, finished):
-    """A method x seed's entry: what ran, what its run measured (entry.json), the code that trained it."""
+    """A method x seed's entry: what ran, what its run measured (entry.json, with the code paths it ran on), the code
+    that trained it."""
     return dict(job.key, **runner.read_json(os.path.join(job.run_dir, "entry.json")),
                 training_code=finished["training_code"])
 
@@ -445,7 +446,7 @@ def main(args):
         env_id, method, folder, directory = args.one_run
         maze = rest.maze_of(rest.resolve_args(rest.Args(env_id=env_id)))
         entry = run_method(method, folder or None, args.seeds[0], env_id, maze, held_out_goals(maze), args)
-        runner.write_json(os.path.join(directory, "entry.json"), entry)
+        runner.write_json(os.path.join(directory, "entry.json"), dict(entry, code_paths=code_paths.in_use()))
         return
     failed = []
     for maze_name, (maze, env_id, sources) in sources_per_maze(args).items():

@@ -160,6 +160,7 @@ def test_a_killed_study_keeps_its_finished_entries_and_goes_on_to_the_same_resul
         assert 600 <= entry["env_steps"] < 600 + iteration and [p["env_steps"] for p in entry["curve"]][0] == 0
         assert len(entry["curve"]) == 3 and 0 <= entry["success"] <= 1 and entry["far_success"] is None
         assert entry["training_code"] == runner.training_code(extra=("studies/downstream.py",))  # its own PPO too
+        assert entry["code_paths"]["MKL_CBWR"] == "COMPATIBLE" and entry["code_paths"]["torch_threads"] == 1
     assert 0 <= through["entries"]["tiny/1"]["any_skill_success"] <= 1 and through["failed"] == []
 
     train, calls = subprocess.run, []
