@@ -395,3 +395,14 @@ def test_grader_marks_every_wrong_answer_wrong(path, tmp_path):
     wrong_parts = {part_of(marker) for marker, _, _ in WRONG_ANSWERS[path.name]}
     assert wrong_parts <= {part for part, _, _ in marks}
     assert [part for part, mark, _ in marks if mark and part in wrong_parts] == []
+
+
+@pytest.mark.parametrize("path", NOTEBOOKS, ids=lambda path: path.name)
+def test_the_notebook_runs_on_the_fixed_code_paths(path):
+    """Its first cell imports code_paths before numpy, matplotlib and torch, so a student's run trains to the numbers
+    the text gives on any AVX2 CPU; no stored output says that the paths were not the fixed ones."""
+    for notebook in (nbformat.read(path, as_version=4), nbformat.read(SOLUTIONS / path.name, as_version=4)):
+        first = code_cells(notebook)[0].source
+        others = [first.index(f"import {name}") for name in ("numpy", "matplotlib", "torch") if f"import {name}" in first]
+        assert others and first.index("import code_paths") < min(others)
+        assert not any("code paths are not the fixed" in text for text in texts(notebook))
