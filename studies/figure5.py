@@ -43,7 +43,7 @@ BEHAVIOURS = ("backflip", "front flip", "travels upside down", "travels forward"
               "in place")
 TRAVEL = 2.0  # metres from its start at the end: a rollout that travels (the caption's running, flipped running)
 DASH = 1.0  # a dash covers at least this many metres at this many metres per second, and ends before half the limit
-ALGOS = {"rest": "ReST", "diayn": "DIAYN", "dads": "DADS"}
+ALGOS = ("rest", "diayn", "dads")  # the algorithms whose runs are measured, where --checkpoints has them
 
 
 @dataclass
@@ -189,8 +189,8 @@ def behaviour_table(env_id, runs):
         total = sum(map(len, run["skills"]))
         return f"{count}/{total}" + (f" (skill{'s' * (len(skills) > 1)} {', '.join(map(str, skills))})" if skills
                                      else "")
-    return markdown([env_id] + [ALGOS.get(a, a) for a in runs], [[name] + [cell(run, name) for run in runs.values()]
-                                                                for name in BEHAVIOURS])
+    return markdown([env_id] + [rest.ALGORITHMS[a].label for a in runs],
+                    [[name] + [cell(run, name) for run in runs.values()] for name in BEHAVIOURS])
 
 
 def printed_tables(report):

@@ -289,8 +289,10 @@ def rnd_table(report, other, metric):
 def printed_tables(report, improvement=False, other=None, other_path=None, networks=False):
     """What `studies/tables.py navigation` prints: the SC and MI tables (beside `other`'s budget, read from
     other_path, where given) under a line of the budget and seeds, the improvement table, or the networks table."""
-    if improvement or networks:
-        return improvement_table(report) if improvement else networks_table(report)
+    if improvement:
+        return improvement_table(report)
+    if networks:
+        return networks_table(report)
     seeds = sorted({run["seed"] for run in report["runs"] if run["total_timesteps"] == report["total_timesteps"]})
     if other is None:
         head = f"{report['total_timesteps']:,} env steps, seeds {seeds}"
