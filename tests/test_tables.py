@@ -6,6 +6,8 @@ import os
 import subprocess
 import sys
 
+import pytest
+
 from studies import halfcheetah, locomotion, navigation, sensitivity, tables
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -333,3 +335,28 @@ def test_the_command_prints_the_networks_and_figure5_tables_from_the_shipped_fil
                                 check=True).stdout
     assert [line.split(" | ")[0] for line in behaviours.splitlines() if line.startswith("| ") and " | ReST |" in line] \
         == ["| Hopper-v4", "| HalfCheetah-v4", "| Walker2d-v4"]
+
+
+def test_the_docs_table_of_what_re_making_changed_is_the_files_it_compares():
+    """docs/results.md's before/after table: its 'after' numbers are the shipped results files', its 'before' those of
+    the files they replaced (commit 29c7389's, read from the checkout's history)."""
+    def shipped(name, commit=None):
+        if commit is None:
+            with open(os.path.join(ROOT, "results", name)) as f:
+                return json.load(f)
+        shown = subprocess.run(["git", "show", f"{commit}:results/{name}"], cwd=ROOT, capture_output=True, text=True)
+        if shown.returncode != 0:
+            pytest.skip(f"this checkout has no history of results/{name} (git show: {shown.stderr.strip()})")
+        return json.loads(shown.stdout)
+
+    with open(os.path.join(ROOT, "docs", "results.md")) as f:
+        rows = {line.split(" | ")[0].strip("| "): line.split(" | ")[1:]
+                for line in table_in(f.read(), "| results file | before | after |").splitlines()[2:]}
+    assert shipped("tabular_study.json")["families"] == shipped("tabular_study.json", "29c7389")["families"]
+    assert rows["tabular_study.json"][1] == "identical"
+    for column, commit in ((1, None), (0, "29c7389")):
+        speeds = shipped("skills_sps.json", commit)["speeds"]
+        ratios = {label: f"{speeds[algo]['50']['ratio_to_reference']:.2f}"
+                  for algo, label in (("rest", "ReST"), ("diayn", "DIAYN"), ("diayn-i", "DIAYN-i"))}
+        assert rows["skills_sps.json"][column].endswith(", ".join(f"{label} {ratio}" for label, ratio in ratios.items()))
+    assert shipped("skills_sps.json")["training_code"].startswith("7a274af6")
