@@ -31,7 +31,7 @@ class Args:
     """the maze with the most walls is the slowest"""
     num_envs: int = 64
     steps: int = 2000
-    """steps of the batched env per timed run (the SyncVectorEnv gets a tenth: it is that much slower)"""
+    """steps of the batched env per timed run (the SyncVectorEnv gets a tenth of them)"""
     repeats: int = 7
 
 

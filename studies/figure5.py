@@ -9,7 +9,7 @@ For each robot, the ReST skills that differ most (the one ending furthest forwar
 backward, and the one whose final x is the median of the rest) and, for contrast, the DIAYN skill that goes
 furthest (max |x|), each a row of frames at equal time steps of one episode. The episode is the one
 `rest.py --eval RUN --capture-video` records (videos/skill_<i>.mp4: its seeds, its action noise); only the
-frames drawn are rendered, so a robot's strips take seconds where its videos take minutes. Needs a headless GL
+frames drawn are rendered. Needs a headless GL
 backend (MUJOCO_GL=egl or osmesa). Writes results/figure5_<robot>.png.
 
 What Figure 5's caption names (running, flipped running, backflip, dashing), measured: every skill's 3 evaluation

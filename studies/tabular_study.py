@@ -6,8 +6,8 @@ best responses, ties keep the incumbent) on many random small worlds. The first 
 walks with uniform actions, as Algorithm 1 starts every skill as a copy of one random policy; both
 paradigms start from the same first rollouts. Coverage is the paper's state coverage, over all states.
 
-    python studies/tabular_study.py                 # default study, about a minute
-    python studies/tabular_study.py --worlds 100    # quicker
+    python studies/tabular_study.py                 # the default study: 2,000 worlds per family
+    python studies/tabular_study.py --worlds 100    # 100 per family
 
 Prints one table row per family of worlds and saves a histogram of the coverage gain (ReST minus
 parallel, in states) to results/tabular_study.png and the figures to results/tabular_study.json.

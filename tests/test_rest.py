@@ -344,6 +344,24 @@ def test_help_documents_the_paper_flags():
         assert f"{runs.flag(name)} " in help_text and f"(default: {families})" in help_text, name
 
 
+
+def test_the_docs_defaults_table_is_rest_py_s_presets():
+    """docs/implementation_details.md's per-family defaults table gives every family's PRESETS values, row for row."""
+    with open(os.path.join(ROOT, "docs", "implementation_details.md")) as f:
+        text = f.read()
+    lines = text[text.index("| family | N | M |"):].splitlines()
+    rows = {line.split(" | ")[0].strip("| "): line.strip("|").split(" | ")[1:] for line in lines[2:5]}
+    for family, label in (("maze", "mazes"), ("mujoco", "MuJoCo"), ("gridworld", "grid world")):
+        preset, row = dict(rest.PRESETS[family], num_skills=rest.Args.num_skills), rows[label]
+        shown = lambda text: text.replace(" (authors)", "").strip()
+        assert [shown(cell) for cell in row] == [
+            str(preset["num_skills"]), str(preset["epochs_per_skill"]), f"{preset['alpha']:g}",
+            f"{preset['total_timesteps']:,}", f"{preset['num_envs']} x {preset['num_steps']}",
+            f"{preset['update_epochs']} x {preset['num_minibatches']}", str(preset["hidden"]),
+            f"{preset['rnd_frequency']:g}, {preset['model_steps']}, "
+            + f"{preset['model_learning_rate']:.0e}".replace("e-0", "e-")], family
+
+
 # ----------------------------------------------------------------------------- baselines
 def test_perfect_discriminator_pays_log_n_on_exclusive_states_and_zero_on_shared_ones():
     """Section 3.1: with q(z|s) = p(z|s), a state only skill k visits pays log N, one shared equally pays 0."""

@@ -358,5 +358,6 @@ def test_the_docs_table_of_what_re_making_changed_is_the_files_it_compares():
         speeds = shipped("skills_sps.json", commit)["speeds"]
         ratios = {label: f"{speeds[algo]['50']['ratio_to_reference']:.2f}"
                   for algo, label in (("rest", "ReST"), ("diayn", "DIAYN"), ("diayn-i", "DIAYN-i"))}
-        assert rows["skills_sps.json"][column].endswith(", ".join(f"{label} {ratio}" for label, ratio in ratios.items()))
+        shown = ", ".join(f"{label} {ratio}" for label, ratio in ratios.items())
+        assert rows["skills_sps.json"][column].endswith(shown)
     assert shipped("skills_sps.json")["training_code"].startswith("7a274af6")
