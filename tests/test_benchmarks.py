@@ -61,3 +61,19 @@ def test_a_baseline_that_is_no_git_revision_is_refused_with_one_line_before_any_
 def test_maze_step_prints_the_batched_envs_ratio_to_sync_vector_env():
     out = benchmark("maze_step.py", "--maze", "DoorMaze", "--num-envs", "4", "--steps", "20", "--repeats", "1")
     assert re.search(r"ratio +\d+(\.\d)?x", out), out
+
+
+def test_the_docs_table_of_equivalence_links_is_benchmarks_equivalent_json():
+    """docs/speed.md lists every recorded equivalence link, and each record's output ends exactly equal on the nine
+    families the page names."""
+    import json
+    with open(os.path.join(ROOT, "benchmarks", "equivalent.json")) as f:
+        links = json.load(f)["equivalent"]
+    with open(os.path.join(ROOT, "docs", "speed.md")) as f:
+        text = f.read()
+    rows = text[text.index("| link | what the newer code changed |"):].splitlines()[2:]
+    shown = [row.split(" | ")[0].strip("| ") for row in rows[:next(i for i, row in enumerate(rows) if not row)]]
+    assert shown == [f"{link['from'][:8]} -> {link['to'][:8]}" for link in links]
+    for link in links:
+        assert link["output"].rstrip().endswith("every family exactly equal")
+        assert link["output"].count("largest relative difference 0\n") == 9
