@@ -221,10 +221,10 @@ def make_task(maze, num_envs, skills, k, generator=None, **goals):
 def load_skills(folder):
     """A finished maze run's (args, training, views), or exit with one line saying why not."""
     if not os.path.isfile(os.path.join(folder, "checkpoint.pt")):
-        sys.exit(f"downstream.py: error: --runs {folder!r} holds no finished run (no checkpoint.pt)")
+        runner.refuse(f"downstream.py: error: --runs {folder!r} holds no finished run (no checkpoint.pt)")
     args, training, views = rest.load_run(folder)
     if rest.env_family(args.env_id) != "maze":
-        sys.exit(f"downstream.py: error: --runs {folder!r} is a run of {args.env_id}, not of a maze")
+        runner.refuse(f"downstream.py: error: --runs {folder!r} is a run of {args.env_id}, not of a maze")
     return args, training, views
 
 
@@ -336,15 +336,15 @@ def sources_per_maze(args):
     for pair in args.runs:
         name, _, template = pair.partition("=")
         if not name or not template or name in BASELINES:
-            sys.exit(f"downstream.py: error: --runs {pair!r} must be name=folder, the name none of {BASELINES}")
+            runner.refuse(f"downstream.py: error: --runs {pair!r} must be name=folder, the name none of {BASELINES}")
         run_args = load_skills(template.replace("{seed}", str(args.seeds[0])))[0]
         maze = rest.maze_of(run_args)
         sources = table.setdefault(maze.name, (maze, run_args.env_id, {}))[2]
         if name in sources:
-            sys.exit(f"downstream.py: error: --runs names {name!r} twice for {maze.name}")
+            runner.refuse(f"downstream.py: error: --runs names {name!r} twice for {maze.name}")
         sources[name] = template
     if not table:
-        sys.exit("downstream.py: error: give --runs name=folder (and/or --mazes for the baselines alone)")
+        runner.refuse("downstream.py: error: give --runs name=folder (and/or --mazes for the baselines alone)")
     return table
 
 
@@ -439,8 +439,8 @@ def plot_curves(maze, table, path):
 def main(args):
     if min(args.k, args.num_envs, args.controller_steps, args.flat_steps, args.eval_every,
            args.total_timesteps) < 1 or not args.seeds:
-        sys.exit("downstream.py: error: --k, --num-envs, --controller-steps, --flat-steps, --eval-every and "
-                 "--total-timesteps must be positive, --seeds not empty")
+        runner.refuse("downstream.py: error: --k, --num-envs, --controller-steps, --flat-steps, --eval-every and "
+                      "--total-timesteps must be positive, --seeds not empty")
     if args.one_run:  # one job of the study, in its own process
         torch.set_num_threads(1)  # small networks: one thread is the fastest (docs/speed.md)
         env_id, method, folder, directory = args.one_run

@@ -34,7 +34,7 @@ import tyro
 import rest  # noqa: E402  (first: it sets MUJOCO_GL, which mujoco reads when imported)
 import mujoco  # noqa: E402
 from studies.plumbing.figures import plt, save  # noqa: E402
-from studies.plumbing.runner import evaluation, evaluation_rollouts, write_json  # noqa: E402
+from studies.plumbing.runner import evaluation, evaluation_rollouts, refuse, write_json  # noqa: E402
 from studies.plumbing.stats import markdown  # noqa: E402
 
 # What a rollout does, the first that holds (docs/implementation_details.md, the studies' own choices 7). The pitch is
@@ -129,7 +129,7 @@ def draw(env_id, args):
             rows.append((label, image, picks, xs))
         env.close()
     if not rows:
-        sys.exit(f"figure5.py: no checkpoints of {env_id} in {args.checkpoints}")
+        refuse(f"figure5.py: error: no checkpoints of {env_id} in {args.checkpoints}")
     fig, axes = plt.subplots(len(rows), 1, figsize=(args.frames * 1.3, len(rows) * 1.75), squeeze=False)
     for ax, (label, image, picks, xs) in zip(axes[:, 0], rows):
         ax.imshow(image)
@@ -210,9 +210,8 @@ def main(args):
         print(f"figure5.py: {env_id} has no torso pitch (rooty) to tell its behaviours by; its strips only")
         del report["robots"][env_id]
     if not drawn:
-        print(f"figure5.py: error: --checkpoints {args.checkpoints!r} holds no run of {', '.join(args.env_ids)} "
-              "(folders <env>__<algo> with a checkpoint.pt)", file=sys.stderr)
-        sys.exit(2)
+        refuse(f"figure5.py: error: --checkpoints {args.checkpoints!r} holds no run of {', '.join(args.env_ids)} "
+               "(folders <env>__<algo> with a checkpoint.pt)")
     if report["robots"]:
         write_json(args.output, dict(report, code_paths=code_paths.in_use()))
         print(printed_tables(report) + f"\nwrote {args.output}")

@@ -109,7 +109,7 @@ def main(args):
     for method in args.sources:
         folder = os.path.join(args.checkpoints, f"{args.env_id}__{method}")
         if not os.path.isfile(os.path.join(folder, "eval.json")):
-            sys.exit(f"finetune.py: no finished run in {folder} (python studies/locomotion.py makes it)")
+            runner.refuse(f"finetune.py: error: no finished run in {folder} (python studies/locomotion.py makes it)")
     jobs = [job(method, seed, args) for seed in args.seeds for method in ("scratch", *args.sources)]
     finetune = runner.Study("finetune", results_path(args), entry_of, partial(report_of, args=args),
                             lambda entry: f"final return {entry['returns'][-1]:.0f}")

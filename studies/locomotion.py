@@ -228,7 +228,7 @@ def main(args):
     for env_id in args.env_ids:
         rest.resolve_args(rest.Args(env_id=env_id))  # an unknown id: rest.py's one-line error, now
         if rest.env_family(env_id) != "mujoco":
-            sys.exit(f"locomotion.py: --env-ids must be MuJoCo locomotion ids, got {env_id!r}")
+            runner.refuse(f"locomotion.py: error: --env-ids must be MuJoCo locomotion ids, got {env_id!r}")
     start, first = time.time(), args.seeds[0]
     # seed after seed: a study stopped early has every robot and algorithm at its first seeds
     jobs = [job(env_id, algo, seed, args) for seed in args.seeds for env_id in args.env_ids for algo in args.algos]

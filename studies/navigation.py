@@ -435,8 +435,7 @@ def main(args):
     try:
         files = {maze.name: (path, maze) for path, maze in ((path, mazes.load_maze(path)) for path in args.maze_files)}
     except ValueError as error:
-        print(f"navigation.py: error: --maze-files {error}", file=sys.stderr)
-        sys.exit(2)
+        runner.refuse(f"navigation.py: error: --maze-files {error}")
     layouts = {**{name: mazes.MAZES[name] for name in args.mazes}, **{name: maze for name, (_, maze) in files.items()}}
     # seed after seed: a study stopped early has every maze and algorithm at its first seeds
     jobs = [job(maze, algo, seed, args, files[maze][0] if maze in files else None)

@@ -2,6 +2,7 @@
 RewardModel subclass and one row of ALGORITHMS, trains, evaluates, checkpoints and resumes with rest.py's own main
 (docs/adding_an_algorithm.md shows the same example)."""
 
+import ast
 import copy
 import json
 import os
@@ -104,7 +105,19 @@ def test_the_added_reward_is_what_pays_the_skills(tmp_path, monkeypatch, lsd):
 def test_no_function_of_rest_py_asks_for_an_algorithm_by_name():
     """The training, evaluation and checkpoint code read the row: `args.algo` appears only where the row is looked
     up and where its name is recorded or printed."""
-    source = open(rest.__file__).read()
-    assert "algo ==" not in source and "algo !=" not in source and "algo in (" not in source
-    uses = [line.strip() for line in source.splitlines() if "args.algo" in line]
-    assert all("ALGORITHMS" in line or "f\"" in line or "algo=args.algo" in line for line in uses), uses
+    tree = ast.parse(open(rest.__file__).read())
+    parents = {child: node for node in ast.walk(tree) for child in ast.iter_child_nodes(node)}
+    names = set(rest.ALGORITHMS) | {row.label for row in rest.ALGORITHMS.values()}
+
+    def allowed(use):  # the row's lookup, the check of the name against the table, or the name recorded or printed
+        parent = parents[use]
+        return (isinstance(parent, ast.Subscript) and ast.unparse(parent.value) == "ALGORITHMS"
+                or isinstance(parent, ast.Compare) and ast.unparse(parent.comparators[-1]) == "ALGORITHMS"
+                or isinstance(parent, (ast.FormattedValue, ast.keyword)))
+    uses = [node for node in ast.walk(tree) if isinstance(node, ast.Attribute) and node.attr == "algo"]
+    assert uses and [ast.unparse(parents[use]) for use in uses if not allowed(use)] == []
+    functions = [node for node in ast.walk(tree) if isinstance(node, (ast.FunctionDef, ast.Lambda))]
+    named = [ast.unparse(node) for function in functions for node in ast.walk(function)  # a name or label as a key
+             if isinstance(node, (ast.Compare, ast.Subscript, ast.Call)) and any(
+                 isinstance(c, ast.Constant) and c.value in names for c in ast.iter_child_nodes(node))]
+    assert named == []

@@ -37,7 +37,8 @@ def evaluation(tmp_path, name, algo, **environment):
 
 
 def same_weights(a, b):
-    return all(x.keys() == y.keys() and all(torch.equal(x[k], y[k]) for k in x) for x, y in zip(a, b))
+    return len(a) == len(b) > 0 and all(x.keys() == y.keys() and all(torch.equal(x[k], y[k]) for k in x)
+                                        for x, y in zip(a, b))
 
 
 @pytest.mark.parametrize("algo", ["rest", "diayn"])

@@ -6,11 +6,14 @@ import json
 import os
 import shutil
 import subprocess
+import sys
 
 import numpy as np
 import pytest
 import torch
 import tyro
+
+from cli import refused_cli
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 spec = importlib.util.spec_from_file_location("downstream", os.path.join(ROOT, "studies", "downstream.py"))
@@ -223,3 +226,16 @@ def test_navigation_skills_are_trained_where_missing_recorded_and_then_reused(tm
     [kept] = read("results/navigation.json")["runs"]
     assert kept["state_coverage_repeats"] == [0.01] * 3
     assert "DoorMaze rest seed 1: trained again for its skills" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("argv, named", [
+    (["--runs", "rest"], "'rest' must be name=folder"),
+    (["--runs", "rest=nowhere/{seed}"], "'nowhere/1' holds no finished run"),
+    (["--mazes", "DoorMaze", "--k", "0"], "--k"),
+    ([], "give --runs name=folder"),
+], ids=["no folder", "no run there", "k of 0", "nothing to compare"])
+def test_a_bad_runs_spec_or_setting_is_refused_in_one_line_naming_it(tmp_path, argv, named):
+    done = subprocess.run([sys.executable, os.path.join(ROOT, "studies", "downstream.py"), *argv], cwd=tmp_path,
+                          capture_output=True, text=True, timeout=120)
+    assert named in refused_cli(done)
+    assert not (tmp_path / "results").exists() and not (tmp_path / "runs").exists()

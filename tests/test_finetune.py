@@ -9,6 +9,7 @@ import numpy as np
 
 import rest
 import runs
+from cli import refused_cli
 from tests.test_locomotion import tiny_args
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -46,4 +47,4 @@ def test_fine_tuning_starts_from_each_runs_best_skill_writes_curves_and_reuses_f
 def test_a_missing_source_run_is_named_in_one_line(tmp_path):
     done = subprocess.run([sys.executable, SCRIPT, "--checkpoints", str(tmp_path)], cwd=tmp_path,
                           capture_output=True, text=True, timeout=120)
-    assert done.returncode == 1 and "Hopper-v4__rest" in done.stderr and "Traceback" not in done.stderr
+    assert "Hopper-v4__rest" in refused_cli(done)

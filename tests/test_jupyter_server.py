@@ -61,4 +61,11 @@ def test_jupyterlab_serves_the_three_notebooks_on_localhost(tmp_path):
         assert refused, "the server answered without its token"
     finally:
         stop(server)
-    assert server.returncode is not None
+    try:  # stopped: nothing listens on its port any more
+        urllib.request.urlopen(f"{base}/api/status", timeout=5)
+        still_listening = True
+    except urllib.error.HTTPError:  # an answer, if only a refusal
+        still_listening = True
+    except (urllib.error.URLError, ConnectionError):
+        still_listening = False
+    assert not still_listening

@@ -12,7 +12,7 @@ import pytest
 import torch
 
 import rest
-from cli import refused_in_process
+from cli import refused, refused_in_process
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
@@ -70,12 +70,19 @@ def test_checkpoint_keeps_normalisers_so_eval_reproduces_training_numbers(tmp_pa
     assert rest.main(rest.Args(eval=os.path.join(args.runs_dir, args.run_name))) == trained
 
 
-def test_ppo_trains_one_policy_on_the_environment_reward(tmp_path):
-    """--algo ppo, the check of the PPO inside: one policy, episodic returns reported."""
-    args = tiny_args(tmp_path, "Hopper-v4", algo="ppo", num_skills=7)
-    result = rest.main(args)
+def test_ppo_trains_one_policy_on_the_environment_reward(tmp_path, monkeypatch):
+    """--algo ppo, the check of the PPO inside: one policy, and the rewards its updates see (before the return
+    normaliser) are exactly the env's rewards of each rollout."""
+    rollouts, rewards = [], []
+    collect, scale = rest.collect_rollout, rest.scale_rewards
+    monkeypatch.setattr(rest, "collect_rollout", lambda *a: rollouts.append(collect(*a)) or rollouts[-1])
+    monkeypatch.setattr(rest, "scale_rewards", lambda args, skills, reward, *rest_of: rewards.append(reward.clone())
+                        or scale(args, skills, reward, *rest_of))
+    result = rest.main(tiny_args(tmp_path, "Hopper-v4", algo="ppo", num_skills=7))
     assert result["algo"] == "ppo" and len(result["episodic_return"]) == 1
-    assert result["episodic_return"][0] > 0
+    assert len(rewards) == len(rollouts) > 0
+    for rollout, reward in zip(rollouts, rewards):
+        assert torch.equal(reward, rollout.env_rewards.to(reward.dtype)) and reward.std() > 0
 
 
 def gl_backend_works():
@@ -104,11 +111,10 @@ def test_capture_video_writes_one_mp4_per_skill_and_leaves_eval_unchanged(tmp_pa
         assert frames.std() > 10  # a rendered scene, not a blank frame
 
 
-def test_capture_video_is_refused_where_nothing_is_rendered(tmp_path):
-    """A maze has no renderer: one clear line, exit status 2."""
-    with pytest.raises(SystemExit) as error:
-        rest.resolve_args(rest.Args(env_id="DoorMaze-v0", capture_video=True))
-    assert error.value.code == 2
+def test_capture_video_is_refused_where_nothing_is_rendered(tmp_path, capsys):
+    """A maze has no renderer: one clear line naming the flag, exit status 2."""
+    line = refused(capsys, rest.resolve_args, rest.Args(env_id="DoorMaze-v0", capture_video=True))
+    assert "--capture-video" in line and "DoorMaze-v0" in line, line
 
 
 @pytest.mark.parametrize("algo", ["rest", "diayn"])
@@ -191,8 +197,10 @@ def test_init_from_starts_ppo_from_exactly_the_saved_skill(tmp_path, algo):
                            torch.Generator().manual_seed(7), greedy)
         for a, b in zip(own, started):
             np.testing.assert_allclose(np.asarray(a), np.asarray(b), rtol=1e-5, atol=1e-5)
-    other = rest.act(saved, skills.skills, obs, torch.full((4,), 0), greedy=True)[0]
-    assert not torch.allclose(other, started[0]) or algo == "rest"  # DIAYN's skills differ by z from the start
+    mode = {k: rest.act(saved, skills.skills, obs, torch.full((4,), k), greedy=True)[0] for k in (0, 2)}
+    started = rest.act(args, ppo.skills, obs, torch.zeros(4, dtype=torch.long), greedy=True)[0]
+    np.testing.assert_allclose(np.asarray(started), np.asarray(mode[2]), rtol=1e-5, atol=1e-5)  # skill 2's mode,
+    assert not torch.allclose(started, mode[0], rtol=1e-3, atol=1e-4)  # which skill 0's is not: the check can fail
     result = rest.main(tiny_args(tmp_path, "Hopper-v4", algo="ppo", init_from=folder, init_skill=2, run_name="run"))
     assert len(result["episodic_return"]) == 1  # the fine-tuning trains and evaluates
 

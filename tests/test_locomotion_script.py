@@ -9,6 +9,8 @@ import sys
 
 import pytest
 
+from cli import refused_cli
+
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 SCRIPT = os.path.join(ROOT, "studies", "locomotion.py")
 TINY = ["--rest-args=--num-skills 2 --num-envs 1 --num-steps 128 --num-minibatches 4 --update-epochs 2 "
@@ -110,7 +112,7 @@ def test_a_study_at_other_settings_keeps_the_shipped_checkpoints_and_its_own_ent
 def test_refuses_an_env_that_is_not_a_robot(tmp_path, env_id):
     done = subprocess.run([sys.executable, SCRIPT, "--env-ids", env_id], cwd=tmp_path, capture_output=True,
                           text=True, timeout=120)
-    assert done.returncode != 0 and "Traceback" not in done.stderr and env_id in done.stderr
+    assert env_id in refused_cli(done)
 
 
 def test_robots_besides_the_paper_s_three_get_their_own_figure_and_leave_figure_6_alone():

@@ -21,6 +21,7 @@ navigation = importlib.util.module_from_spec(spec)
 spec.loader.exec_module(navigation)
 from studies.plumbing import runner  # noqa: E402
 from runs import training_code  # noqa: E402
+from studies.plumbing.stats import bootstrap_ci  # noqa: E402
 
 
 def fake_run(maze, algo, seed, sc, mi):
@@ -61,6 +62,8 @@ def test_curves_give_every_evaluation_step_with_an_interval_over_seeds(tmp_path)
     assert [p["mean"] for p in curve["state_coverage"]] == pytest.approx([0.3, 0.5])
     assert [p["per_seed"] for p in curve["mutual_information"]] == [pytest.approx([0.4, 0.8]),
                                                                     pytest.approx([0.8, 1.2])]
+    for point in curve["state_coverage"] + curve["mutual_information"]:  # each point's 95% bootstrap interval
+        assert point["ci95"] == list(bootstrap_ci(point["per_seed"])[1:]) and point["ci95"][0] < point["ci95"][1]
 
 
 def test_right_room_share_counts_only_cells_right_of_the_door():

@@ -653,7 +653,9 @@ def test_envs_autoreset_on_the_same_step_and_rollouts_keep_the_real_last_observa
 
 def test_seed_zero_trains(tmp_path):
     """--seed 0 is a valid seed: Algorithm 1's initial RND phase (blocks -1..-N) must not hand the env a negative seed."""
-    result = rest.main(small_args(tmp_path, seed=0))
+    args = small_args(tmp_path, seed=0)
+    assert all(0 <= rest.seed_of(args, "block", -1 - skill) < 2**32 for skill in range(args.num_skills))
+    result = rest.main(args)
     assert 0.0 <= result["state_coverage"] <= 1.0
 
 

@@ -70,6 +70,7 @@ def test_the_shipped_checkpoints_load_as_plain_data():
     folders = sorted(os.listdir(os.path.join(ROOT, "results", "checkpoints")))
     assert len(folders) == 9
     for name in folders:
+        torch.load(os.path.join(ROOT, "results", "checkpoints", name, "checkpoint.pt"), weights_only=True)
         args, training, _ = rest.load_run(os.path.join(ROOT, "results", "checkpoints", name))
         assert args.algo in rest.ALGORITHMS and len(training.skills) >= 1
 

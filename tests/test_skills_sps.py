@@ -27,7 +27,8 @@ def test_every_n_and_algorithm_gets_a_positive_speed_in_the_json_and_the_figure(
     for per_n in report["speeds"].values():
         assert per_n.keys() == {"2", "3"}
         assert all(len(cell["runs"]) == 1 and cell["mean"] > 0 for cell in per_n.values())
-        assert per_n["2"]["ratio_to_reference"] == 1.0
+        assert all(cell["mean"] == pytest.approx(sum(cell["runs"]) / len(cell["runs"])) for cell in per_n.values())
+        assert per_n["3"]["ratio_to_reference"] == pytest.approx(per_n["3"]["mean"] / per_n["2"]["mean"])
     assert "goal" not in report  # only with N = 10 and 50 among the values
     assert report["training_code"] == training_code()  # the code that was timed, and the paths of its runs
     assert report["code_paths"]["MKL_CBWR"] == "COMPATIBLE" and report["code_paths"]["torch_threads"] == 1

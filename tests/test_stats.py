@@ -30,6 +30,17 @@ def test_interval_narrows_with_more_seeds_of_the_same_spread():
     assert width[1] < width[0] / 4  # about 1/sqrt(n): 10x narrower for 100x the seeds
 
 
+def test_the_interval_has_95_percent_coverage_width_where_the_normal_approximation_holds():
+    """For many values the percentile bootstrap's 95% interval is the mean's normal one, +- 1.96 s / sqrt(n): the
+    confidence level is 95%, not any interval between the smallest and the largest seed."""
+    values = np.random.default_rng(1).normal(size=400)
+    mean, low, high = bootstrap_ci(values)
+    half = 1.96 * values.std() / np.sqrt(len(values))
+    assert (high - low) / 2 == pytest.approx(half, rel=0.1) and (mean - low) == pytest.approx(half, rel=0.15)
+    narrower = bootstrap_ci(values, confidence=0.5)
+    assert (narrower[2] - narrower[1]) / 2 == pytest.approx(0.674 * values.std() / np.sqrt(len(values)), rel=0.1)
+
+
 def test_bootstrap_interval_is_seeded_and_refuses_what_is_not_per_seed_values():
     assert bootstrap_ci([1, 5, 2]) == bootstrap_ci([1, 5, 2])
     for bad in ([], [1.0, float("nan")], [[1.0, 2.0]]):

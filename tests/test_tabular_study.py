@@ -25,8 +25,11 @@ def test_a_small_study_records_every_family_and_the_code_that_computed_it(tmp_pa
     assert report["code_paths"]["fixed"] is True
     worlds = [family["worlds"] for family in report["families"].values()]
     assert worlds == [81, 12, 12, 12, 12]
-    for family in report["families"].values():
-        assert abs(family["rest_more"] + family["tie"] + family["parallel_more"] - 1) < 1e-9
+    # the exhaustive family does not depend on --worlds or the seed: it is the shipped study's, share for share
+    with open(os.path.join(ROOT, "results", "tabular_study.json")) as f:
+        shipped = json.load(f)["families"]
+    first = next(iter(report["families"]))
+    assert report["families"][first] == shipped[first]
     assert out.is_file()
 
 

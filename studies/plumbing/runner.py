@@ -151,8 +151,13 @@ def read_results(path, script=None):
         problem = "not a JSON object"
     except (OSError, ValueError) as error:
         problem = str(error)
-    print(f"{script or Path(sys.argv[0]).name}: error: {path} is not a results file ({problem}); move it away or "
-          "mend it, nothing was trained", file=sys.stderr)
+    refuse(f"{script or Path(sys.argv[0]).name}: error: {path} is not a results file ({problem}); move it away or "
+           "mend it, nothing was trained")
+
+
+def refuse(line):
+    """A bad command-line value or input file: one line on stderr naming it, exit status 2, as rest.py refuses one."""
+    print(line, file=sys.stderr)
     sys.exit(2)
 
 
