@@ -10,6 +10,13 @@ OpenBLAS to its Haswell (AVX2) kernels, and torch to one thread: its parallel re
 depends on the thread count. A CPU without AVX2, or another architecture, runs other kernels; rest.py then says in
 one line that its numbers may differ.
 
+One kernel stays apart even so: torch's CPU sqrt (of float32 and float64 tensors) is MKL's vector-math square root,
+whose COMPATIBLE branch starts from the CPU's approximate rsqrtps, which Intel and AMD CPUs round differently (it is
+not exact: about one float32 root in six is one unit in the last place off). So the training code never calls
+torch.sqrt, nor MKL's other vector-math functions that start from an approximation (tan, atan, asin, acos, log2,
+log10): its normalisers multiply by torch.rsqrt, an IEEE square root and division, the same on every CPU.
+tests/test_code_paths.py holds rest.py to both.
+
     REST_NATIVE_CODE_PATHS=1 python rest.py ...   # let each library choose (faster on some CPUs; numbers may differ)
 
 Every eval.json records the paths its run used (`code_paths`).

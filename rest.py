@@ -294,7 +294,7 @@ class RunningMeanStd(nn.Module):
         self.count.fill_(total)
 
     def normalize(self, x, clip=10.0):
-        return torch.clamp((x - self.mean) / torch.sqrt(self.var + 1e-8), -clip, clip)
+        return torch.clamp((x - self.mean) * torch.rsqrt(self.var + 1e-8), -clip, clip)  # rsqrt: code_paths
 
 
 class Skill(nn.Module):
@@ -690,7 +690,7 @@ def scale_rewards(args, skills, rewards, dones, z, episodes):
 
     def scaled(n, mask):
         skills[n].return_rms.update(pick(returns, mask))
-        return (torch.clamp(pick(rewards, mask) / torch.sqrt(skills[n].return_rms.var + 1e-8), -10.0, 10.0),)
+        return (torch.clamp(pick(rewards, mask) * torch.rsqrt(skills[n].return_rms.var + 1e-8), -10.0, 10.0),)
     return per_network(args, z, scaled)[0].view(dones.shape)
 
 

@@ -14,6 +14,8 @@ import os
 import random
 import shutil
 import sys
+import typing
+import zipfile
 
 import numpy as np
 import torch
@@ -46,15 +48,15 @@ def unset(default, metavar):
     return tyro.conf.arg(metavar=metavar, help_behavior_hint=f"(default: {default})")
 
 
-def parse(make_args, argv):
-    """tyro's parse of the command line, with a parse error (a value of the wrong type, an unknown flag) as one
-    line, the message of tyro's error box, and exit status 2; --help as tyro prints it."""
+def parse(make_args, argv, **options):
+    """tyro's parse of the command line (options: tyro.cli's), with a parse error (a value of the wrong type, an
+    unknown flag) as one line, the message of tyro's error box, and exit status 2; --help as tyro prints it."""
     if "-h" in argv or "--help" in argv:
-        return tyro.cli(make_args, args=argv)
+        return tyro.cli(make_args, args=argv, **options)
     captured = io.StringIO()
     try:
         with contextlib.redirect_stderr(captured), contextlib.redirect_stdout(captured):
-            return tyro.cli(make_args, args=argv)
+            return tyro.cli(make_args, args=argv, **options)
     except SystemExit as error:
         if error.code == 0:
             raise
@@ -65,8 +67,9 @@ def parse(make_args, argv):
 
 
 def fail(message):
-    """One clear line and exit status 2, as for any bad command-line value."""
-    print(f"rest.py: error: {message}", file=sys.stderr)
+    """One clear line and exit status 2, as for any bad command-line value, named by the script that was run."""
+    program = os.path.basename(sys.argv[0]) if sys.argv and sys.argv[0].endswith(".py") else "rest.py"
+    print(f"{program}: error: {message}", file=sys.stderr)
     sys.exit(2)
 
 
@@ -90,11 +93,16 @@ RANGES = dict(
     bins=(1, 200, True), init_skill=(0, 999, True))
 MAX_ROLLOUT = 2**22  # samples in one rollout (num_envs x num_steps)
 MAX_WEIGHTS = 2**28  # weights of the N skills' networks, and of their N RND predictors
+# a checkpoint file's bytes, its contents as stored: networks of MAX_WEIGHTS each, with Adam's two moments, fit in it
+MAX_CHECKPOINT_BYTES = 48 * MAX_WEIGHTS
 
 
 def check_values(args, fixed=()):
-    """Refuse, with one line naming it, a number outside RANGES, a rollout or networks too large, a budget too small.
-    `fixed`: the values an algorithm sets itself (PPO's one skill), not the user."""
+    """Refuse, with one line naming it, a number outside RANGES, a rollout or networks too large, a budget too small,
+    an empty run folder. `fixed`: the values an algorithm sets itself (PPO's one skill), not the user."""
+    for key in ("eval", "resume", "init_from"):
+        if getattr(args, key) == "":
+            fail(f"{flag(key)} needs a run folder, got ''")
     for key, (low, high, low_allowed) in RANGES.items():
         value = getattr(args, key)
         if not ((low <= value if low_allowed else low < value) and value <= high or key in fixed):
@@ -203,7 +211,10 @@ def restore_checkpoint(run_dir, payload, training, modules, optimizers, progress
             part.load_state_dict(saved)
         values = {key: payload["progress"][key] for key in progress}
         for key, value in values.items():
-            if isinstance(getattr(training, key), np.ndarray):
+            kind = type(getattr(training, key))
+            if kind is not np.ndarray and not of_type(value, kind):
+                raise ValueError(f"its {key} is {value!r}")
+            if kind is np.ndarray:
                 values[key] = value.numpy().copy()
                 if values[key].shape != getattr(training, key).shape:
                     raise ValueError(f"its {key} is {tuple(values[key].shape)}")
@@ -240,7 +251,15 @@ def run_folder(runs_dir, run_name):
     if not run_name.isprintable() or max(len(part.encode()) for part in parts) > 255:
         fail(f"--run-name must be printable characters (no newline, tab or other control character), at most 255 "
              f"bytes a folder, got {run_name[:80]!r}" + ("..." if len(run_name) > 80 else ""))
+    outer = next((os.path.join(runs_dir, *parts[:k]) for k in range(len(parts))  # --runs-dir itself too
+                  if holds_run(os.path.join(runs_dir, *parts[:k]))), None)
+    if outer:
+        fail(f"--run-name {run_name!r} is inside the run {outer!r}, which --overwrite would delete; pick another")
     return os.path.join(runs_dir, run_name)
+
+
+def holds_run(folder):
+    return any(os.path.exists(os.path.join(folder, name)) for name in ("checkpoint.pt", "eval.json"))
 
 
 def open_run_folder(run_dir, new_run, overwrite):
@@ -261,10 +280,12 @@ def open_run_folder(run_dir, new_run, overwrite):
     for name in os.listdir(run_dir):  # what a killed process was writing: never read, the lock says it is ours now
         if name.endswith(".tmp"):
             os.remove(os.path.join(run_dir, name))
-    if new_run and any(os.path.exists(os.path.join(run_dir, name)) for name in ("checkpoint.pt", "eval.json")):
-        if not overwrite:
+    if new_run and holds_run(run_dir):
+        inner = next((root for root, _, _ in os.walk(run_dir) if root != run_dir and holds_run(root)), None)
+        if not overwrite or inner:
             os.close(lock)
-            fail(f"{run_dir!r} already holds a run: --resume {run_dir} to continue it, or give a new --run-name, "
+            fail(f"--overwrite would delete the run in {inner!r} too; move it out first" if inner else
+                 f"{run_dir!r} already holds a run: --resume {run_dir} to continue it, or give a new --run-name, "
                  "or --overwrite to replace it")
         for name in os.listdir(run_dir):
             path = os.path.join(run_dir, name)
@@ -311,19 +332,50 @@ def read_checkpoint(run_dir):
     """The contents of run_dir's checkpoint.pt, read as tensors and plain data only (the one reader of checkpoint
     files: loading one never runs code from it); one line naming the problem if it cannot be read."""
     path = os.path.join(run_dir, "checkpoint.pt")
+    if os.path.exists(path) and not os.path.isfile(path):
+        fail(f"{path!r} is not a regular file")
     if not os.path.isfile(path):
         fail(f"no checkpoint at {path!r}" + (" (the run ended before its first checkpoint: start it again "
                                              "with --overwrite)" if os.path.isdir(run_dir) else ""))
+    try:  # torch stores every record as it is: a compressed one could unpack to far more memory than the file
+        with zipfile.ZipFile(path) as archive:
+            records = archive.infolist()
+        stored = all(record.compress_type == zipfile.ZIP_STORED for record in records)
+        size = sum(record.file_size for record in records)
+    except (OSError, zipfile.BadZipFile, ValueError) as error:
+        fail(f"{path!r} is not a rest.py checkpoint this version can read ({type(error).__name__})")
+    if not stored:
+        fail(f"{path!r} is not a rest.py checkpoint: it holds compressed records")
+    if size > MAX_CHECKPOINT_BYTES:
+        fail(f"{path!r} is not a rest.py checkpoint: its records hold {size} bytes, more than any run's")
     try:
         return torch.load(path, map_location="cpu", weights_only=True)
     except Exception as error:  # not a torch file, or one holding objects other than tensors and plain data
         fail(f"{path!r} is not a rest.py checkpoint this version can read ({type(error).__name__})")
 
 
+def of_type(value, hint):
+    """Whether a saved value has the type of its Args field (int, float, bool, str, dict, Optional, Literal)."""
+    origin, choices = typing.get_origin(hint), typing.get_args(hint)
+    if origin is typing.Literal:
+        return value in choices
+    if origin is typing.Union:
+        return any(of_type(value, choice) for choice in choices)
+    if hint is float:
+        return type(value) in (float, int)
+    return type(value) is (type(None) if hint is None else hint)
+
+
 def load_checkpoint(run_dir, make_args, progress):
     """(the run's Args, the checkpoint's contents); one line naming the problem if it cannot be read."""
     payload, path = read_checkpoint(run_dir), os.path.join(run_dir, "checkpoint.pt")
     try:
+        hints = typing.get_type_hints(make_args)
+        wrong = [key for key, value in payload["args"].items() if key in hints and not of_type(value, hints[key])]
+        if wrong:
+            hint = hints[wrong[0]]
+            fail(f"{path!r} is not a rest.py checkpoint: its {wrong[0]} {payload['args'][wrong[0]]!r} is not of the "
+                 f"type {hint.__name__ if isinstance(hint, type) else str(hint).replace('typing.', '')}")
         args = make_args(**payload["args"])
         missing = [key for key in ("modules", "optimizers", "progress", "rng") if key not in payload]
         missing += [f"{part}.{key}" for part, keys in (("progress", progress), ("rng", ("torch", "numpy", "python")))

@@ -56,7 +56,6 @@ import code_paths  # noqa: E402  (before numpy and torch: their kernels fixed, a
 import gymnasium as gym
 import numpy as np
 import torch
-import tyro
 
 import mazes  # noqa: E402
 import rest  # noqa: E402
@@ -441,8 +440,12 @@ def main(args):
            args.total_timesteps) < 1 or not args.seeds:
         runner.refuse("downstream.py: error: --k, --num-envs, --controller-steps, --flat-steps, --eval-every and "
                       "--total-timesteps must be positive, --seeds not empty")
+    if args.output.replace("{maze}", "").count("{") or args.output.count("}") != args.output.count("{maze}"):
+        runner.refuse(f"downstream.py: error: --output {args.output!r} may hold {{maze}} and no other braces")
     if args.one_run:  # one job of the study, in its own process
         torch.set_num_threads(1)  # small networks: one thread is the fastest (docs/speed.md)
+        if len(args.one_run) != 4:
+            runner.refuse(f"downstream.py: error: --one-run takes ENV_ID METHOD SKILLS RUN_DIR, got {args.one_run}")
         env_id, method, folder, directory = args.one_run
         maze = rest.maze_of(rest.resolve_args(rest.Args(env_id=env_id)))
         entry = run_method(method, folder or None, args.seeds[0], env_id, maze, held_out_goals(maze), args)
@@ -474,4 +477,4 @@ def main(args):
 
 
 if __name__ == "__main__":
-    main(tyro.cli(Args))
+    main(runner.cli(Args))

@@ -29,12 +29,11 @@ import code_paths  # noqa: E402  (before numpy and torch: their kernels fixed, a
 import gymnasium as gym
 import numpy as np
 import torch
-import tyro
 
 import rest  # noqa: E402  (first: it sets MUJOCO_GL, which mujoco reads when imported)
 import mujoco  # noqa: E402
 from studies.plumbing.figures import plt, save  # noqa: E402
-from studies.plumbing.runner import evaluation, evaluation_rollouts, refuse, write_json  # noqa: E402
+from studies.plumbing.runner import cli, evaluation, evaluation_rollouts, refuse, write_json  # noqa: E402
 from studies.plumbing.stats import markdown  # noqa: E402
 
 # What a rollout does, the first that holds (docs/implementation_details.md, the studies' own choices 7). The pitch is
@@ -199,6 +198,8 @@ def printed_tables(report):
 
 
 def main(args):
+    if not (2 <= args.frames <= 100 and 16 <= args.pixels <= 2048):
+        refuse(f"figure5.py: error: --frames {args.frames} must be in [2, 100], --pixels {args.pixels} in [16, 2048]")
     report = dict(checkpoints=args.checkpoints, thresholds=dict(travel=TRAVEL, dash=DASH), robots={})
     for env_id in args.env_ids:
         found = {algo: os.path.join(args.checkpoints, f"{env_id}__{algo}") for algo in ALGOS}
@@ -219,4 +220,4 @@ def main(args):
 
 
 if __name__ == "__main__":
-    main(tyro.cli(Args))
+    main(cli(Args))

@@ -23,7 +23,6 @@ from functools import partial
 from pathlib import Path
 
 import numpy as np
-import tyro
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from studies.plumbing import runner  # noqa: E402
@@ -108,8 +107,11 @@ def plot(table, args, path):
 def main(args):
     for method in args.sources:
         folder = os.path.join(args.checkpoints, f"{args.env_id}__{method}")
-        if not os.path.isfile(os.path.join(folder, "eval.json")):
-            runner.refuse(f"finetune.py: error: no finished run in {folder} (python studies/locomotion.py makes it)")
+        try:  # a finished run's eval.json names its best skill
+            best_skill(folder)
+        except (ValueError, KeyError, TypeError, IndexError) as error:
+            runner.refuse(f"finetune.py: error: no finished run in {folder} ({type(error).__name__}: {error}; python "
+                          "studies/locomotion.py makes it)")
     jobs = [job(method, seed, args) for seed in args.seeds for method in ("scratch", *args.sources)]
     finetune = runner.Study("finetune", results_path(args), entry_of, partial(report_of, args=args),
                             lambda entry: f"final return {entry['returns'][-1]:.0f}")
@@ -122,4 +124,4 @@ def main(args):
 
 
 if __name__ == "__main__":
-    main(tyro.cli(Args))
+    main(runner.cli(Args))

@@ -22,14 +22,12 @@ x_coverage, max |x| per skill, forward / backward / in-place counts); per test a
 """
 
 import os
-import shlex
 import sys
 from dataclasses import dataclass
 from functools import partial
 from pathlib import Path
 from typing import Literal
 
-import tyro
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 import rest  # noqa: E402
@@ -73,8 +71,9 @@ def job(test, arm, seed, args):
     return runner.Job(f"{test} {arm} {seed}", spec,
                       dict(spec, total_timesteps=budget(steps, args), rest_args=args.rest_args), directory,
                       [str(runner.ROOT / "studies" / "variants.py"), "--env-id", env_id, "--algo", algo, "--seed",
-                       str(seed), "--total-timesteps", str(budget(steps, args)), *flags, *shlex.split(args.rest_args),
-                       "--runs-dir", os.path.dirname(directory), "--run-name", os.path.basename(directory)])
+                       str(seed), "--total-timesteps", str(budget(steps, args)), *flags,
+                       *runner.flags_of(args.rest_args), "--runs-dir", os.path.dirname(directory), "--run-name",
+                       os.path.basename(directory)])
 
 
 def entry_of(job, finished):
@@ -140,6 +139,8 @@ def halfcheetah_table(report):
 
 
 def main(args):
+    if not 0 < args.scale <= 1e3:  # NaN and infinity too
+        runner.refuse(f"halfcheetah.py: error: --scale must be in (0, 1000], got {args.scale}")
     # seed after seed, the tests in the order given: a study stopped early has every test at its first seeds
     jobs = [job(test, arm, seed, args) for seed in args.seeds for test in args.tests for arm in TESTS[test][0]]
     print(f"{len(jobs)} runs, {runner.where(args)}", flush=True)
@@ -151,4 +152,4 @@ def main(args):
 
 
 if __name__ == "__main__":
-    main(tyro.cli(Args))
+    main(runner.cli(Args))

@@ -17,7 +17,6 @@ Runs go to runs/locomotion/<env>/<algo>/<seed> (log in stdout.log). Writes, in .
 """
 
 import os
-import shlex
 import sys
 import time
 from dataclasses import dataclass
@@ -29,7 +28,6 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 import code_paths  # noqa: E402,F401  (before numpy and torch: their kernels fixed, as in rest.py)
 
 import numpy as np
-import tyro
 
 import rest  # noqa: E402
 import runs  # noqa: E402
@@ -88,7 +86,7 @@ def job(env_id, algo, seed, args):
                       dict(spec, total_timesteps=args.total_timesteps, rest_args=args.rest_args), directory,
                       [str(runner.ROOT / "rest.py"), "--env-id", env_id, "--algo", algo, "--seed", str(seed),
                        "--total-timesteps", str(args.total_timesteps), "--runs-dir", os.path.dirname(directory),
-                       "--run-name", os.path.basename(directory), *shlex.split(args.rest_args)])
+                       "--run-name", os.path.basename(directory), *runner.flags_of(args.rest_args)])
 
 
 def checkpoint_dir(env_id, algo):
@@ -252,4 +250,4 @@ def main(args):
 
 
 if __name__ == "__main__":
-    main(tyro.cli(Args))
+    main(runner.cli(Args))

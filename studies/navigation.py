@@ -20,7 +20,6 @@ Runs go to runs/navigation/<maze>/<algo>/<seed>; in ./results:
 
 import json
 import os
-import shlex
 import sys
 import time
 from dataclasses import dataclass
@@ -32,7 +31,6 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 import code_paths  # noqa: E402,F401  (before numpy and torch: their kernels fixed, as in rest.py)
 
 import numpy as np
-import tyro
 
 import mazes  # noqa: E402
 import rest  # noqa: E402
@@ -98,7 +96,7 @@ def job(maze, algo, seed, args, env_id=None):
     directory, spec = run_dir(maze, algo, seed, args.name, args.rest_args), dict(maze=maze, algo=algo, seed=seed)
     key = dict(spec, total_timesteps=args.total_timesteps, rest_args=args.rest_args or None)
     return runner.Job(f"{maze} {algo} seed {seed}", spec, key, directory, maze_command(
-        env_id or f"{maze}-v0", algo, seed, args.total_timesteps, directory, *shlex.split(args.rest_args)))
+        env_id or f"{maze}-v0", algo, seed, args.total_timesteps, directory, *runner.flags_of(args.rest_args)))
 
 
 def entry_of(job, finished):
@@ -433,9 +431,12 @@ def exploration_degradation(seeds, path, name="navigation", kept=None):
 def main(args):
     start = time.time()
     try:
-        files = {maze.name: (path, maze) for path, maze in ((path, mazes.load_maze(path)) for path in args.maze_files)}
+        loaded = [(path, mazes.load_maze(path)) for path in args.maze_files]
     except ValueError as error:
         runner.refuse(f"navigation.py: error: --maze-files {error}")
+    files = {maze.name: (path, maze) for path, maze in loaded}
+    if len(files) < len(loaded) or set(files) & set(args.mazes):  # a maze's name is its runs' folder
+        runner.refuse(f"navigation.py: error: --maze-files: two mazes share a name (of {', '.join(args.maze_files)})")
     layouts = {**{name: mazes.MAZES[name] for name in args.mazes}, **{name: maze for name, (_, maze) in files.items()}}
     # seed after seed: a study stopped early has every maze and algorithm at its first seeds
     jobs = [job(maze, algo, seed, args, files[maze][0] if maze in files else None)
@@ -482,4 +483,4 @@ def main(args):
 
 
 if __name__ == "__main__":
-    main(tyro.cli(Args))
+    main(runner.cli(Args))

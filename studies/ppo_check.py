@@ -20,7 +20,6 @@ from functools import partial
 from pathlib import Path
 
 import numpy as np
-import tyro
 from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
@@ -113,7 +112,8 @@ def main(args):
                          lambda entry: f"training return {entry['training_return']:.0f}, "
                                        f"evaluation {entry['eval_return']:.0f}")
     runs, report = runner.conduct(check, jobs, args)
-    plot(report["runs"], report["summary"], RESULTS[:-len(".json")] + ".png")
+    if report["summary"]:  # none where every run failed: the failures are named below
+        plot(report["runs"], report["summary"], RESULTS[:-len(".json")] + ".png")
     for env_id, robot in report["summary"].items():
         reference = f"; CleanRL {robot['cleanrl']['mean']} +- {robot['cleanrl']['std']}" if robot["cleanrl"] else ""
         print(f"{env_id}: training return {cell(robot['training_return'], 0)}, evaluation "
@@ -122,4 +122,4 @@ def main(args):
 
 
 if __name__ == "__main__":
-    main(tyro.cli(Args))
+    main(runner.cli(Args))

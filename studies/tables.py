@@ -22,7 +22,6 @@ A cell is the mean over seeds with its 95% percentile-bootstrap interval (studie
 highest mean of a column; a cell of fewer seeds than the most in its table says how many it has.
 """
 
-import json
 import sys
 from dataclasses import dataclass
 from pathlib import Path
@@ -32,14 +31,16 @@ import tyro
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from studies import figure5, halfcheetah, locomotion, navigation, sensitivity  # noqa: E402
+from studies.plumbing import runner  # noqa: E402
 from studies.plumbing.stats import markdown  # noqa: E402
 
 
 @dataclass
 class Args:
     study: tyro.conf.Positional[Literal["navigation", "locomotion", "halfcheetah", "sensitivity", "figure5", "changes"]]
-    """which results file's table: navigation, locomotion, halfcheetah, sensitivity or figure5 (results/<study>.json); changes:
-    every mean over seeds of --file beside the same one in --against (the same study, another version of it)"""
+    """which results file's table: navigation, locomotion, halfcheetah, sensitivity or figure5
+    (results/<study>.json); changes: every mean over seeds of --file beside the same one in --against (the same
+    study, another version of it)"""
     file: Optional[str] = None
     """another results file of the same study (e.g. results/navigation_10M.json)"""
     improvement: bool = False
@@ -55,11 +56,12 @@ class Args:
 def read(path, flag):
     """A results file's report, or one line naming the bad file and exit status 2."""
     try:
-        with open(path) as f:
-            return json.load(f)
+        report = runner.load_json(path)
     except (OSError, ValueError) as error:
-        print(f"tables.py: error: {flag} {path!r}: {error}", file=sys.stderr)
-        sys.exit(2)
+        runner.refuse(f"tables.py: error: {flag} {path!r}: {error}")
+    if not isinstance(report, dict):
+        runner.refuse(f"tables.py: error: {flag} {path!r} is not a results file (not a JSON object)")
+    return report
 
 
 def means(report, path=()):
@@ -83,19 +85,22 @@ def changes(report, older):
 def main(args):
     if args.study == "changes":
         if not (args.file and args.against):
-            print("tables.py: error: changes needs --file (the new results file) and --against (the older one)",
-                  file=sys.stderr)
-            sys.exit(2)
+            runner.refuse("tables.py: error: changes needs --file (the new results file) and --against (the older one)")
         print(changes(read(args.file, "--file"), read(args.against, "--against")))
         return
-    report = read(args.file or f"results/{args.study}.json", "--file")
-    if args.study == "navigation":
-        other = read(args.against, "--against") if args.against and not args.improvement else None
-        print(navigation.printed_tables(report, args.improvement, other, args.against, args.networks))
-    else:
-        print(dict(locomotion=locomotion.locomotion_tables, halfcheetah=halfcheetah.halfcheetah_table,
-                   sensitivity=sensitivity.printed_tables, figure5=figure5.printed_tables)[args.study](report))
+    path = args.file or f"results/{args.study}.json"
+    report = read(path, "--file")
+    try:
+        if args.study == "navigation":
+            other = read(args.against, "--against") if args.against and not args.improvement else None
+            print(navigation.printed_tables(report, args.improvement, other, args.against, args.networks))
+        else:
+            print(dict(locomotion=locomotion.locomotion_tables, halfcheetah=halfcheetah.halfcheetah_table,
+                       sensitivity=sensitivity.printed_tables, figure5=figure5.printed_tables)[args.study](report))
+    except (KeyError, TypeError, IndexError, AttributeError, ValueError) as error:  # another study's file, or none
+        runner.refuse(f"tables.py: error: {path!r} is not a {args.study} results file ({type(error).__name__}: "
+                      f"{error})")
 
 
 if __name__ == "__main__":
-    main(tyro.cli(Args))
+    main(runner.cli(Args))

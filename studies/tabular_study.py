@@ -23,7 +23,6 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 import code_paths  # noqa: E402  (before numpy: its kernels fixed, as in rest.py)
 import numpy as np  # noqa: E402
-import tyro  # noqa: E402
 from matplotlib.ticker import MaxNLocator  # noqa: E402
 
 from gridworld import MOVES, GridWorld, actions_to_path, train_parallel, train_rest  # noqa: E402
@@ -118,10 +117,10 @@ class Args:
 def main(args):
     bad = [f"--{name.replace('_', '-')} {value} (must be {rule})" for name, value, rule, ok in (
         ("worlds", args.worlds, "at least 1", args.worlds >= 1), ("alpha", args.alpha, "positive", args.alpha > 0),
-        ("max_rounds", args.max_rounds, "at least 1", args.max_rounds >= 1)) if not ok]
+        ("max_rounds", args.max_rounds, "at least 1", args.max_rounds >= 1),
+        ("seed", args.seed, "at least 0", args.seed >= 0)) if not ok]
     if bad:
-        print(f"tabular_study.py: error: {bad[0]}", file=sys.stderr)
-        sys.exit(2)
+        runner.refuse(f"tabular_study.py: error: {bad[0]}")
 
     rng, started = np.random.default_rng(args.seed), time.time()
     results = {family[0]: study(family, args.worlds, rng, args.alpha, args.hard_min, args.max_rounds)
@@ -166,4 +165,4 @@ def main(args):
 
 
 if __name__ == "__main__":
-    main(tyro.cli(Args, description=__doc__.split("\n\n")[0]))
+    main(runner.cli(Args, description=__doc__.split("\n\n")[0]))

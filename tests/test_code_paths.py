@@ -2,16 +2,19 @@
 and torch's thread count before they are imported (code_paths.py), so a run whose process is told to pick other
 kernels or more threads, as another CPU or another user's environment would, trains to the same eval.json."""
 
+import ast
 import json
 import os
 import re
 import subprocess
 import sys
 
+import numpy as np
 import pytest
 import torch
 
 import rest
+import runs
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 TINY = ["--num-skills", "3", "--epochs-per-skill", "2", "--num-envs", "8", "--num-steps", "25", "--num-minibatches",
@@ -87,3 +90,42 @@ def test_numpy_imported_before_code_paths_is_reported_as_not_fixed():
     first = subprocess.run([sys.executable, "-c", program.replace("numpy, code_paths", "code_paths, numpy")],
                            capture_output=True, text=True, timeout=120, cwd=ROOT, env=env)
     assert first.returncode == 0 and first.stdout.split() == ["True"] and "note" not in first.stderr, first.stderr
+
+
+def test_the_normalisers_are_ieee_arithmetic_the_same_on_every_cpu():
+    """The observation and reward normalisers multiply by torch.rsqrt (an IEEE square root, then an IEEE division):
+    bit for bit numpy's float32 (x - mean) * (1 / sqrt(var + 1e-8)), each operation rounded once, which every CPU
+    computes alike. torch.sqrt would not do: it is MKL's vector-math kernel, which starts from the CPU's rsqrtps."""
+    generator = torch.Generator().manual_seed(3)
+    norm = rest.RunningMeanStd((4096,))
+    norm.update(torch.rand(64, 4096, generator=generator) * torch.logspace(-6, 6, 4096))
+    x = torch.randn(32, 4096, generator=generator) * 100
+    numpy_x, mean, var = x.numpy(), norm.mean.numpy(), norm.var.numpy()
+    one = np.float32(1)
+    expected = np.clip((numpy_x - mean) * (one / np.sqrt(var + np.float32(1e-8))), -10, 10)
+    assert np.array_equal(norm.normalize(x).numpy(), expected)
+
+
+APPROXIMATE = {"sqrt", "tan", "atan", "asin", "acos", "log2", "log10"}  # MKL vector math from rcpps/rsqrtps
+
+
+def approximate_calls(source, name):
+    """The calls in `source` of a function in APPROXIMATE that is not numpy's or math's, as name:line, and how many
+    calls of those names there are in all."""
+    calls = [node for node in ast.walk(ast.parse(source)) if isinstance(node, ast.Call)
+             and isinstance(node.func, ast.Attribute) and node.func.attr in APPROXIMATE]
+    return [f"{name}:{node.lineno}" for node in calls if not (isinstance(node.func.value, ast.Name)
+                                                                and node.func.value.id in ("np", "numpy", "math"))], len(calls)
+
+
+def test_the_training_code_calls_no_vector_math_that_starts_from_an_approximation():
+    """rest.py and the code it trains with call none of the torch functions whose MKL vector-math kernels start from
+    rcpps or rsqrtps (CPU-maker-dependent approximations): read off their syntax trees, any call of sqrt, tan, atan,
+    asin, acos, log2 or log10 that is not numpy's or math's (IEEE or the C library's: the same on every CPU)."""
+    assert approximate_calls("y = torch.sqrt(x) + x.tan() + np.sqrt(x)", "example") == (["example:1", "example:1"], 3)
+    found, seen = [], 0
+    for name in runs.TRAINING_CODE:
+        with open(os.path.join(ROOT, name)) as f:
+            bad, calls = approximate_calls(f.read(), name)
+        found, seen = found + bad, seen + calls
+    assert not found and seen > 0  # mazes.py's speed is np.sqrt

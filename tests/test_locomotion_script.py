@@ -125,12 +125,16 @@ def test_robots_besides_the_paper_s_three_get_their_own_figure_and_leave_figure_
 
 
 def test_a_run_that_fails_is_named_with_its_log_and_the_study_exits_1(tmp_path):
-    """A run whose rest.py refuses its flags (exit 2) is printed as FAILED with its log's end, listed in the results
-    file's failed runs by robot, algorithm and seed, and the study exits 1."""
-    done = subprocess.run([sys.executable, SCRIPT, "--env-ids", "Hopper-v4", "--algos", "rest", "--seeds", "1",
-                           "--rest-args=--num-envs 0"], cwd=tmp_path, capture_output=True, text=True, timeout=300)
+    """A run whose rest.py stops with an error (exit 2: its folder lies inside another run, which the study cannot
+    see before it starts) is printed as FAILED with its log's end, listed in the results file's failed runs by robot,
+    algorithm and seed, and the study exits 1."""
+    outer = tmp_path / "runs" / "locomotion" / "Hopper-v4" / "rest"
+    outer.mkdir(parents=True)
+    (outer / "eval.json").write_text("{}")
+    done = subprocess.run([sys.executable, SCRIPT, "--env-ids", "Hopper-v4", "--algos", "rest", "--seeds", "1"],
+                          cwd=tmp_path, capture_output=True, text=True, timeout=300)
     assert done.returncode == 1, done.stdout + done.stderr
-    assert "FAILED Hopper-v4 rest 1 (exit 2)" in done.stdout and "--num-envs" in done.stdout
+    assert "FAILED Hopper-v4 rest 1 (exit 2)" in done.stdout and "is inside the run" in done.stdout
     assert "Hopper-v4 rest 1: failed" in done.stdout and "Traceback" not in done.stdout + done.stderr
     with open(tmp_path / "results" / "locomotion.json") as f:
         assert json.load(f)["failed"] == [dict(env_id="Hopper-v4", algo="rest", seed=1)]

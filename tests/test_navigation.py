@@ -91,8 +91,8 @@ def test_a_finished_run_folder_of_this_code_is_reused_and_any_other_run_starts_a
     def fake_rest(command, env, **kwargs):
         launched.append((command, env["OMP_NUM_THREADS"]))
         directory = navigation.run_dir("DoorMaze", "diayn-i", 1)
-        for name, content in (("eval.json", dict(env_steps=9600, fresh=True)),
-                              ("eval_history.jsonl", dict(env_steps=9600, state_coverage_repeats=[0.5],
+        for name, content in (("eval.json", dict(env_steps=70400, fresh=True)),
+                              ("eval_history.jsonl", dict(env_steps=70400, state_coverage_repeats=[0.5],
                                                           mutual_information_repeats=[1.0]))):
             Path(directory, name).write_text(json.dumps(content) + "\n")
         return subprocess.CompletedProcess(command, 0)
@@ -102,7 +102,7 @@ def test_a_finished_run_folder_of_this_code_is_reused_and_any_other_run_starts_a
         job.key, **runner.evaluation(job.run_dir), training_code=finished["training_code"], state_coverage=0.5,
         mutual_information=1.0))
     monkeypatch.setattr(navigation, "report_of", lambda runs, previous, args, **extra: dict(runs=runs))
-    finished = navigation.Args(total_timesteps=6400, skip_existing=True)
+    finished = navigation.Args(total_timesteps=35200, skip_existing=True)
     job = navigation.job("DoorMaze", "diayn-i", 1, finished)
     directory = job.run_dir
     os.makedirs(directory)
@@ -120,13 +120,13 @@ def test_a_finished_run_folder_of_this_code_is_reused_and_any_other_run_starts_a
     assert (entry["fresh"], entry["reused"]) == (True, False) and len(launched) == 2
     assert json.loads(Path(directory, "study_command.json").read_text())["training_code"] == training_code()
     launched.clear()
-    longer = navigation.Args(total_timesteps=9600, skip_existing=True)
+    longer = navigation.Args(total_timesteps=70400, skip_existing=True)
     [entry], _ = runner.run(navigation.study(longer), [navigation.job("DoorMaze", "diayn-i", 1, longer)], longer)
-    assert (entry["env_steps"], entry["fresh"], entry["reused"]) == (9600, True, False)
+    assert (entry["env_steps"], entry["fresh"], entry["reused"]) == (70400, True, False)
     command, threads = launched[0]
     assert command[command.index("--algo") + 1] == "diayn-i"
     assert command[command.index("--run-name") + 1] == os.path.join("navigation", "DoorMaze", "diayn-i", "1")
-    assert command[command.index("--total-timesteps") + 1] == "9600"
+    assert command[command.index("--total-timesteps") + 1] == "70400"
     assert threads == "1"
     assert json.loads(Path(directory, "study_command.json").read_text())["training_code"] == training_code()
 

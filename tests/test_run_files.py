@@ -11,7 +11,7 @@ import pytest
 import torch
 
 import rest
-from cli import refused, refused_cli
+from cli import refused, refused_cli, refused_in_process
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 TINY = ["--num-skills", "2", "--epochs-per-skill", "1", "--num-envs", "8", "--num-steps", "25", "--num-minibatches",
@@ -64,6 +64,57 @@ def test_a_checkpoint_that_would_run_code_is_refused_and_the_code_never_runs(tmp
     assert "checkpoint" in line and not marker.exists()
     assert not (tmp_path / "runs").exists()  # nothing was made for the refused command
 
+
+
+def altered_copy(trained, tmp_path, name, change):
+    """A copy of the trained run whose checkpoint.pt `change` altered (the loaded contents, in place)."""
+    folder = tmp_path / name
+    shutil.copytree(trained, folder)
+    payload = torch.load(folder / "checkpoint.pt", weights_only=True)
+    change(payload)
+    torch.save(payload, folder / "checkpoint.pt")
+    return str(folder)
+
+
+@pytest.mark.parametrize("part, key, value, named", [
+    ("args", "num_envs", "abc", "num_envs 'abc' is not of the type Optional[int]"),
+    ("args", "env_id", 5, "env_id 5 is not of the type str"),
+    ("args", "seed", 1.5, "seed 1.5 is not of the type int"),
+    ("args", "rnd_error", "other", "rnd_error 'other'"),
+    ("args", "maze", "notadict", "maze 'notadict'"),
+    ("progress", "round", "x", "its round is 'x'"),
+])
+def test_a_checkpoint_value_of_the_wrong_type_is_refused_in_one_line_naming_it(tmp_path, trained, capsys, part,
+                                                                                key, value, named):
+    """A saved value that its Args field (or the training state) cannot hold is named, never a traceback later."""
+    folder = altered_copy(trained, tmp_path, "typed", lambda payload: payload[part].__setitem__(key, value))
+    assert named in refused(capsys, rest.main, rest.Args(eval=folder))
+
+
+def test_a_checkpoint_with_compressed_records_is_refused_before_it_is_unpacked(tmp_path, trained, capsys):
+    """A compressed record could unpack to far more memory than its file: torch never writes one, so it is refused."""
+    import zipfile
+    folder = tmp_path / "compressed"
+    shutil.copytree(trained, folder)
+    with zipfile.ZipFile(trained + "/checkpoint.pt") as plain, zipfile.ZipFile(
+            folder / "checkpoint.pt", "w", zipfile.ZIP_DEFLATED) as packed:
+        for record in plain.infolist():
+            packed.writestr(record.filename, plain.read(record))
+    assert "compressed records" in refused(capsys, rest.main, rest.Args(eval=str(folder)))
+
+
+def test_a_checkpoint_that_is_no_regular_file_is_refused(tmp_path, trained, capsys):
+    folder = tmp_path / "device"
+    shutil.copytree(trained, folder)
+    os.remove(folder / "checkpoint.pt")
+    os.symlink("/dev/zero", folder / "checkpoint.pt")
+    assert "is not a regular file" in refused(capsys, rest.main, rest.Args(eval=str(folder)))
+
+
+@pytest.mark.parametrize("command", ["--eval", "--resume", "--init-from"])
+def test_an_empty_run_folder_is_refused_and_nothing_trains(tmp_path, capsys, monkeypatch, command):
+    argv = [command, ""] + (["--algo", "ppo"] if command == "--init-from" else [])
+    assert f"{command} needs a run folder" in refused_in_process(capsys, monkeypatch, *argv)
 
 def test_the_shipped_checkpoints_load_as_plain_data():
     """Every shipped checkpoint loads with torch's weights-only reader, so its runs are evaluated without risk."""

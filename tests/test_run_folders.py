@@ -238,6 +238,21 @@ def test_overwrite_deletes_the_old_run_and_trains_anew(tmp_path, trained):
     assert payload["args"]["seed"] == 2
 
 
+def test_a_run_is_never_put_inside_another_nor_deleted_with_the_one_around_it(tmp_path, trained, capsys):
+    """No run overwrites another: a --run-name inside a run folder (which that run's --overwrite would delete), or a
+    --runs-dir that is one, is refused, and so is an --overwrite of a folder holding another run below it; every
+    file stays."""
+    folder = copy_of(trained, tmp_path)
+    line = refused(capsys, rest.main, small_args(tmp_path, run_name="run/inner"))
+    assert "inside the run" in line and not (folder / "inner").exists()
+    line = refused(capsys, rest.main, small_args(folder, run_name="inner"))
+    assert "inside the run" in line and not (folder / "inner").exists()
+    shutil.copytree(trained[0], folder / "videos" / "nested")  # a run that got below another some other way
+    line = refused(capsys, rest.main, small_args(tmp_path, overwrite=True))
+    assert "--overwrite would delete the run in" in line and "nested" in line
+    assert (folder / "eval.json").is_file() and (folder / "videos" / "nested" / "checkpoint.pt").is_file()
+
+
 def test_second_process_on_a_run_folder_is_refused_at_once_and_the_lock_goes_with_the_first(tmp_path):
     """Run folders: while one rest.py trains in a folder, a second one on it exits 2 at once with one
     line saying it is in use; once the first is killed (SIGKILL), the folder can be used again (--eval of it)."""

@@ -15,7 +15,7 @@ from pathlib import Path
 import pytest
 import torch
 
-from cli import refused
+from cli import refused, refused_cli
 from processes import load_study
 from runs import TRAINING_CODE, training_code
 from studies.plumbing import runner
@@ -239,3 +239,39 @@ def test_an_edited_rest_py_is_not_served_the_numbers_of_the_rest_py_that_recorde
     assert "(reused)" not in again.stdout
     [run] = json.loads(Path("results", "navigation.json").read_text())["runs"]
     assert run["state_coverage_repeats"] != [0.123] * 3 and run["training_code"] == training_code(project)
+
+
+@pytest.mark.parametrize("script, argv, named", [
+    ("navigation", ["--workers", "0"], "--workers 0"),
+    ("navigation", ["--mazes", "DoorMaze", "--algos", "rest", "--seeds", "1", "1"], "given twice"),
+    ("navigation", ["--mazes", "DoorMaze", "--algos", "rest", "rest", "--seeds", "1"], "given twice"),
+    ("navigation", ["--mazes", "DoorMaze", "--algos", "rest", "--seeds", "1", "--rest-args=--seed 7"],
+     "--seed is set by the study itself"),
+    ("navigation", ["--mazes", "DoorMaze", "--algos", "rest", "--seeds", "1", "--rest-args=--num-envs 0"],
+     "--num-envs must be in"),
+    ("navigation", ["--mazes", "DoorMaze", "--seeds", "-1"], "--seed must be in"),
+    ("navigation", ["--rest-args=\"unclosed"], "No closing quotation"),
+    ("navigation", ["--seeds"], "--seeds needs at least one value"),
+    ("navigation", ["--workers", "two"], "--workers"),
+    ("sensitivity", ["--alpha"], "--alpha needs at least one value"),
+    ("locomotion", ["--env-ids", "Hopper-v4", "--seeds", "-1"], "--seed must be in"),
+], ids=["no workers", "a seed twice", "an algorithm twice", "a study's own flag", "a bad rest.py value",
+        "a negative seed", "bad quoting", "no seeds", "not a number", "an empty grid", "locomotion's seed"])
+def test_a_study_whose_runs_cannot_be_right_is_refused_in_one_line_before_anything_starts(tmp_path, script, argv,
+                                                                                          named):
+    """Bad input gets one line naming it and exit status 2, checked before any run starts: nothing is trained and
+    no results file or run folder is made."""
+    done = subprocess.run([sys.executable, str(ROOT / "studies" / f"{script}.py"), *argv], cwd=tmp_path,
+                          capture_output=True, text=True, timeout=120)
+    assert named in refused_cli(done) and f"{script}.py: error:" in done.stderr
+    assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize("content, named", [
+    ("[1]", "not a JSON object"), ('{"runs": 5}', "its runs are not a list"), ("[" * 100_000, "nested too deeply"),
+    (None, "not a regular file")], ids=["a list", "runs not a list", "nested", "a FIFO"])
+def test_a_results_file_that_is_none_is_refused_unread_or_in_one_line(tmp_path, capsys, content, named):
+    """Reading a results file never hangs, never exhausts the machine and never ends in a traceback."""
+    path = tmp_path / "results.json"
+    os.mkfifo(path) if content is None else path.write_text(content)
+    assert named in refused(capsys, runner.read_results, str(path), "navigation.py")

@@ -8,6 +8,7 @@ import sys
 
 import pytest
 
+from cli import refused_cli
 from studies import halfcheetah, locomotion, navigation, sensitivity, tables
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -361,3 +362,20 @@ def test_the_docs_table_of_what_re_making_changed_is_the_files_it_compares():
         shown = ", ".join(f"{label} {ratio}" for label, ratio in ratios.items())
         assert rows["skills_sps.json"][column].endswith(shown)
     assert shipped("skills_sps.json")["training_code"].startswith("7a274af6")
+
+
+@pytest.mark.parametrize("study, content, named", [
+    ("navigation", "[1]", "is not a results file (not a JSON object)"),
+    ("navigation", '{"a": 1}', "is not a navigation results file (KeyError: 'runs')"),
+    ("locomotion", '{"a": 1}', "is not a locomotion results file"),
+    ("sensitivity", '{"a": 1}', "is not a sensitivity results file"),
+    ("figure5", '{"a": 1}', "is not a figure5 results file"),
+    ("navigation", "[" * 100_000, "nested too deeply"),
+    ("navigation", None, "not a regular file"),
+], ids=["a list", "another file", "locomotion", "sensitivity", "figure5", "nested", "a FIFO"])
+def test_a_file_that_is_not_the_study_s_results_file_is_refused_in_one_line(tmp_path, study, content, named):
+    path = tmp_path / "file.json"
+    os.mkfifo(path) if content is None else path.write_text(content)
+    done = subprocess.run([sys.executable, os.path.join(ROOT, "studies", "tables.py"), study, "--file", str(path)],
+                          capture_output=True, text=True, timeout=60)
+    assert named in refused_cli(done)

@@ -7,11 +7,14 @@ finished run in the study's results file at once, under the file's lock.
 """
 
 import contextlib
+import dataclasses
 import fcntl
 import hashlib
 import json
 import os
+import shlex
 import shutil
+import stat
 import subprocess
 import sys
 import tempfile
@@ -24,11 +27,12 @@ from typing import Callable, Optional
 
 ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT))
-from runs import training_code, write_atomically  # noqa: E402
+from runs import parse, training_code, write_atomically  # noqa: E402
 
 STARTED = "study_command.json"  # in a run folder: the command that started the run, and its training code id
 FINISHED = "finished.json"  # in a run folder: written once its command exited 0 (code id, seconds, resumed)
 EQUIVALENT = ROOT / "benchmarks" / "equivalent.json"
+MAX_JSON_BYTES = 2**28  # a results file or a run folder's JSON file: the largest results file is under 1 MB
 
 
 @dataclass
@@ -141,18 +145,27 @@ def holding(path):
 def read_results(path, script=None):
     """A results file's content ({} where there is none). A file that is not one exits with one line naming it and
     exit status 2 (`script`: the study's name for that line)."""
-    if not os.path.isfile(path):
+    if not os.path.lexists(path):
         return {}
     try:
-        with open(path) as f:
-            report = json.load(f)
-        if isinstance(report, dict):
+        report = load_json(path)
+        if isinstance(report, dict) and isinstance(report.get("runs", []), list):
             return report
-        problem = "not a JSON object"
+        problem = "not a JSON object" if not isinstance(report, dict) else "its runs are not a list"
     except (OSError, ValueError) as error:
         problem = str(error)
     refuse(f"{script or Path(sys.argv[0]).name}: error: {path} is not a results file ({problem}); move it away or "
            "mend it, nothing was trained")
+
+
+def cli(make_args, **options):
+    """A study's command line parsed into its Args, a bad value refused in one line as rest.py refuses one; a list
+    whose default has values (the seeds, the grid's values) given none is refused too, as it would drop a part."""
+    args = parse(make_args, sys.argv[1:], **options)
+    for field in dataclasses.fields(args):
+        if isinstance(field.default, tuple) and field.default and getattr(args, field.name) == ():
+            refuse(f"{Path(sys.argv[0]).name}: error: --{field.name.replace('_', '-')} needs at least one value")
+    return args
 
 
 def refuse(line):
@@ -249,11 +262,27 @@ def start_or_resume(command, run_dir, resume, code=()):
     return command
 
 
+def load_json(path):
+    """The JSON value of the regular file `path`, of at most MAX_JSON_BYTES; a ValueError saying why not (a FIFO or a
+    device is never read, a file nested too deeply for Python's parser is refused)."""
+    handle = os.open(path, os.O_RDONLY | os.O_NONBLOCK)
+    try:
+        info = os.fstat(handle)
+        if not stat.S_ISREG(info.st_mode) or info.st_size > MAX_JSON_BYTES:
+            raise ValueError("not a regular file" if not stat.S_ISREG(info.st_mode) else
+                             f"{info.st_size} bytes, more than {MAX_JSON_BYTES}")
+        with os.fdopen(handle, "rb", closefd=False) as f:
+            text = f.read(MAX_JSON_BYTES + 1)
+    finally:
+        os.close(handle)
+    try:
+        return json.loads(text)
+    except RecursionError:
+        raise ValueError("nested too deeply") from None
+
+
 def read_json(path):
-    if not os.path.isfile(path):
-        return None
-    with open(path) as f:
-        return json.load(f)
+    return load_json(path) if os.path.isfile(path) else None
 
 
 def evaluation(run_dir):
@@ -349,9 +378,41 @@ def reusable_entries(study, jobs, options):
     return found
 
 
+def flags_of(text, given="--rest-args"):
+    """The flags a string of them gives (shell quoting), or one line saying why it gives none."""
+    try:
+        return shlex.split(text)
+    except ValueError as error:
+        refuse(f"{Path(sys.argv[0]).name}: error: {given} {text!r}: {error}")
+
+
+def check(study, jobs, options):
+    """Refuse, in one line, a study whose runs cannot be right, before any starts: no runs, two runs in one folder (a
+    value given twice), a further flag that sets what the study sets itself, a rest.py value out of its range."""
+    script = f"{study.name}.py"
+    if options.workers < 1 or options.ray_cpus_per_run < 1:
+        refuse(f"{script}: error: --workers {options.workers} and --ray-cpus-per-run {options.ray_cpus_per_run} must "
+               "be at least 1")
+    if not jobs:
+        refuse(f"{script}: error: no runs: a list of what to run (seeds, mazes, robots, algorithms) is empty")
+    folders = [job.run_dir for job in jobs]
+    twice = next((job for job in jobs if folders.count(job.run_dir) > 1), None)
+    if twice is not None:
+        refuse(f"{script}: error: {twice.name} is given twice (one run folder, {twice.run_dir}); give each value once")
+    import rest
+    for job in jobs:
+        named = [word[2:].split("=")[0] for word in job.command[1:] if word.startswith("--")]
+        again = next((name for name in named if named.count(name) > 1), None)
+        if again:
+            refuse(f"{script}: error: --{again} is set by the study itself; it cannot be given again in --rest-args")
+        if Path(job.command[0]).name == "rest.py":  # its values checked as rest.py checks them, in one line
+            rest.resolve_args(parse(rest.Args, job.command[1:]))
+
+
 def run(study, jobs, options):
     """Train or reuse every job, each job's status line printed as it ends. Returns the finished jobs' entries, in
     the jobs' order, each marked `reused` or not, and the failed jobs' specs."""
+    check(study, jobs, options)
     read_results(study.results, f"{study.name}.py")  # a file that is not one stops the study before anything trains
     found = reusable_entries(study, jobs, options)
     for job, entry in zip(jobs, found):
