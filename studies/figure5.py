@@ -14,8 +14,8 @@ backend (MUJOCO_GL=egl or osmesa). Writes results/figure5_<robot>.png.
 
 What Figure 5's caption names (running, flipped running, backflip, dashing), measured: every skill's 3 evaluation
 rollouts (the ones of its eval.json, runner.evaluation_rollouts) of every run there (ReST, DIAYN, DADS), each given
-the first of BEHAVIOURS it shows (behaviour). Writes results/figure5.json (every rollout's measures) and prints per
-robot how many rollouts, of which skills, show each (`python studies/tables.py figure5` prints it from the file).
+the first of BEHAVIOURS it shows (behaviour). Writes results/figure5.json (every rollout's measures; the
+robots it holds that --env-ids leaves out are kept) and prints per robot how many rollouts, of which skills, show each (`python studies/tables.py figure5` prints it from the file).
 """
 
 import os
@@ -33,7 +33,7 @@ import torch
 import rest  # noqa: E402  (first: it sets MUJOCO_GL, which mujoco reads when imported)
 import mujoco  # noqa: E402
 from studies.plumbing.figures import plt, save  # noqa: E402
-from studies.plumbing.runner import cli, evaluation, evaluation_rollouts, refuse, write_json  # noqa: E402
+from studies.plumbing.runner import cli, evaluation, evaluation_rollouts, load_json, refuse, write_json  # noqa: E402
 from studies.plumbing.stats import markdown  # noqa: E402
 
 # What a rollout does, the first that holds (docs/implementation_details.md, the studies' own choices 7). The pitch is
@@ -197,9 +197,21 @@ def printed_tables(report):
     return "\n\n".join(behaviour_table(env_id, runs) for env_id, runs in report["robots"].items())
 
 
+def measured_before(args):
+    """--output's report's robots, in its order, where it is a report of the same --checkpoints (else none)."""
+    try:
+        kept = load_json(args.output) if os.path.lexists(args.output) else {}
+    except (OSError, ValueError) as error:
+        refuse(f"figure5.py: error: --output {args.output!r} cannot be read as a results file ({error})")
+    same = isinstance(kept, dict) and kept.get("checkpoints") == args.checkpoints and isinstance(kept.get("robots"),
+                                                                                                 dict)
+    return kept["robots"] if same else {}
+
+
 def main(args):
     if not (2 <= args.frames <= 100 and 16 <= args.pixels <= 2048):
         refuse(f"figure5.py: error: --frames {args.frames} must be in [2, 100], --pixels {args.pixels} in [16, 2048]")
+    before = measured_before(args)  # a file that is not a results file stops the script before it measures
     report = dict(checkpoints=args.checkpoints, thresholds=dict(travel=TRAVEL, dash=DASH), robots={})
     for env_id in args.env_ids:
         found = {algo: os.path.join(args.checkpoints, f"{env_id}__{algo}") for algo in ALGOS}
@@ -214,6 +226,9 @@ def main(args):
         refuse(f"figure5.py: error: --checkpoints {args.checkpoints!r} holds no run of {', '.join(args.env_ids)} "
                "(folders <env>__<algo> with a checkpoint.pt)")
     if report["robots"]:
+        report["robots"] = {**{env_id: report["robots"].get(env_id, runs) for env_id, runs in before.items()
+                               if env_id not in args.env_ids or env_id in report["robots"]},
+                            **report["robots"]}  # the robots not measured now stay, in the file's order
         write_json(args.output, dict(report, code_paths=code_paths.in_use()))
         print(printed_tables(report) + f"\nwrote {args.output}")
     return [draw(env_id, args) for env_id in drawn] if args.strips else []

@@ -123,6 +123,30 @@ def test_without_strips_the_script_writes_the_behaviours_and_prints_their_table(
     assert empty.returncode == 2 and len(empty.stderr.strip().splitlines()) == 1 and "none" in empty.stderr
 
 
+def test_measuring_one_robot_again_keeps_the_others_in_the_results_file(tmp_path, monkeypatch):
+    """--env-ids Hopper-v4 --no-strips on a copy of results/figure5.json measures Hopper again (the same numbers:
+    the shipped checkpoints, seeded) and keeps HalfCheetah's and Walker2d's entries as they were; a results file of
+    other checkpoints is not mixed in, and an unreadable one is refused in one line."""
+    with open(os.path.join(ROOT, "results", "figure5.json")) as f:
+        shipped = json.load(f)
+    output = tmp_path / "figure5.json"
+    output.write_text(json.dumps(shipped))
+    monkeypatch.chdir(ROOT)  # the file's --checkpoints, results/checkpoints, is relative
+    checkpoints = shipped["checkpoints"]
+    figure5.main(figure5.Args(env_ids=("Hopper-v4",), checkpoints=checkpoints, strips=False, output=str(output)))
+    again = json.loads(output.read_text())
+    assert list(again["robots"]) == list(shipped["robots"]) == ["Hopper-v4", "HalfCheetah-v4", "Walker2d-v4"]
+    assert again["robots"] == {env_id: shipped["robots"][env_id] for env_id in again["robots"]}
+    output.write_text(json.dumps(dict(shipped, checkpoints="elsewhere")))
+    figure5.main(figure5.Args(env_ids=("Hopper-v4",), checkpoints=checkpoints, strips=False, output=str(output)))
+    assert list(json.loads(output.read_text())["robots"]) == ["Hopper-v4"]
+    output.write_text("{not json")
+    done = subprocess.run([sys.executable, os.path.join(ROOT, "studies", "figure5.py"), "--env-ids", "Hopper-v4",
+                           "--checkpoints", checkpoints, "--no-strips", "--output", str(output)], cwd=ROOT,
+                          capture_output=True, text=True, timeout=600)
+    assert done.returncode == 2 and len(done.stderr.strip().splitlines()) == 1 and "--output" in done.stderr
+
+
 def test_a_robot_without_a_torso_pitch_gets_no_behaviours(tmp_path):
     """Swimmer's (and Ant's) third coordinate is not rooty: behaviours says so (None) instead of reading it as one."""
     rest.main(tiny_args(tmp_path, "Swimmer-v4", num_skills=2, run_name="Swimmer-v4__rest"))
