@@ -294,7 +294,9 @@ class RunningMeanStd(nn.Module):
         self.count.fill_(total)
 
     def normalize(self, x, clip=10.0):
-        return torch.clamp((x - self.mean) * torch.rsqrt(self.var + 1e-8), -clip, clip)  # rsqrt: code_paths
+        """Row-major whatever x's layout (a matrix product's sums depend on it): the same states, the same numbers;
+        rsqrt, not sqrt: code_paths."""
+        return torch.clamp((x - self.mean) * torch.rsqrt(self.var + 1e-8), -clip, clip).contiguous()
 
 
 class Skill(nn.Module):

@@ -129,3 +129,23 @@ def test_the_training_code_calls_no_vector_math_that_starts_from_an_approximatio
             bad, calls = approximate_calls(f.read(), name)
         found, seen = found + bad, seen + calls
     assert not found and seen > 0  # mazes.py's speed is np.sqrt
+
+
+def test_the_same_states_in_another_memory_layout_give_the_same_actions():
+    """A matrix product's sums depend on its operands' layout (MKL runs another kernel for a column-major one), so
+    the normaliser hands the networks row-major states whatever their layout: rest.act on the same states, as a
+    row-major array, a column-major one (the maze env's) and a strided view, gives the same actions bit for bit."""
+    torch.manual_seed(0)
+    args = rest.resolve_args(rest.Args(env_id="DoorMaze-v0", num_skills=3))
+    envs, views, training = rest.setup(args, 2, torch.device("cpu"))
+    envs.close()
+    generator = torch.Generator().manual_seed(1)
+    for skill in training.skills:
+        skill.obs_rms.update(torch.rand(512, 4, generator=generator) * torch.tensor([1.0, 1.0, 0.01, 0.01]))
+    rng, z = np.random.default_rng(2), torch.zeros(6, dtype=torch.long)  # one skill: its rows are not copied
+    for _ in range(300):  # batches of 6, as acting in 6 envs: MKL's small-matrix kernels
+        states = rng.random((6, 6), dtype=np.float32)
+        layouts = [np.ascontiguousarray(states[:, :4]), np.asfortranarray(states[:, :4]), states[:, :4]]
+        actions = [rest.act(args, training.skills, torch.as_tensor(x), z, torch.Generator().manual_seed(3))[3]
+                   for x in layouts]
+        assert all(np.array_equal(actions[0], other) for other in actions[1:])

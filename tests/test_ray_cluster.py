@@ -96,7 +96,8 @@ def test_the_test_cluster_is_two_nodes_on_loopback_addresses(cluster):
 
 @pytest.fixture(scope="module")
 def navigation_on_ray(cluster, tmp_path_factory):
-    """NAVIGATION's study on the cluster with a third run, DADS, whose rest.py exits 2 (an unknown --algo): (its
+    """NAVIGATION's study on the cluster with a third run, DADS, whose rest.py exits 2 (it is told to resume a run
+    that is not there, which only rest.py itself can find out, once it runs): (its
     folder, the study's exit status, stdout, stderr). A test that runs more in the folder copies it first."""
     folder = tmp_path_factory.mktemp("navigation_on_ray")
     out, err = io.StringIO(), io.StringIO()
@@ -104,10 +105,10 @@ def navigation_on_ray(cluster, tmp_path_factory):
         patch.chdir(folder)
         job = navigation.job
 
-        def failing(maze, algo, seed, args, env_id=None):  # DADS's rest.py is given an unknown --algo
+        def failing(maze, algo, seed, args, env_id=None):  # DADS's rest.py is told to resume a missing run
             made = job(maze, algo, seed, args, env_id)
             if algo == "dads":
-                made.command[made.command.index("--algo") + 1] = "no-such-algorithm"
+                made.command += ["--resume", "no-such-run"]
             return made
         patch.setattr(navigation, "job", failing)
         with pytest.raises(SystemExit) as exit_status:
@@ -183,7 +184,7 @@ def test_a_run_that_fails_on_a_worker_is_named_and_rerun_with_skip_existing(clus
         report = json.load(f)
     assert report["failed"] == [dict(maze="DoorMaze", algo="dads", seed=1)]
     assert [run["algo"] for run in report["runs"]] == ["rest", "diayn"]
-    assert "no-such-algorithm" in Path(navigation.run_dir("DoorMaze", "dads", 1), "stdout.log").read_text()
+    assert "no-such-run" in Path(navigation.run_dir("DoorMaze", "dads", 1), "stdout.log").read_text()
 
     navigation.main(navigation_args(cluster, algos=("rest", "diayn", "dads"),
                                     skip_existing=True))
