@@ -18,7 +18,9 @@ import time
 from dataclasses import dataclass
 
 import numpy as np
-import tyro
+
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+import runs  # noqa: E402
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
@@ -39,7 +41,7 @@ def timed(flags, folder, native):
 
 
 if __name__ == "__main__":
-    options = tyro.cli(Options, description=__doc__)
+    options = runs.parse(Options, sys.argv[1:], description=__doc__)
     ratios = []
     with tempfile.TemporaryDirectory() as folder:
         for pair in range(options.repeats):

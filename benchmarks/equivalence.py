@@ -28,6 +28,8 @@ import torch
 import tyro
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+sys.path.insert(0, ROOT)
+import runs  # noqa: E402
 RECORD = os.path.join(ROOT, "benchmarks", "equivalent.json")
 
 # One run in a child process: train with the version in argv[1] (its own command line), then save the
@@ -91,10 +93,19 @@ def compare(this, baseline):
     return rows
 
 
+def refuse(message):
+    print(f"equivalence.py: error: {message}", file=sys.stderr)
+    sys.exit(2)
+
+
 def main(options):
     baseline_flags = options.baseline_flags or options.flags
     if len(baseline_flags) != len(options.flags):
-        sys.exit("equivalence.py: error: give --baseline-flags once per --flags, or not at all")
+        refuse("give --baseline-flags once per --flags, or not at all")
+    known = subprocess.run(["git", "-C", ROOT, "rev-parse", "--verify", "--quiet", f"{options.baseline}^{{commit}}"],
+                           capture_output=True)
+    if known.returncode != 0:
+        refuse(f"--baseline {options.baseline!r} names no commit of this repository")
     with tempfile.TemporaryDirectory() as work:
         tree = os.path.join(work, "baseline")
         os.makedirs(tree)
@@ -134,4 +145,4 @@ def main(options):
 
 
 if __name__ == "__main__":
-    sys.exit(0 if main(tyro.cli(Options, description=__doc__)) else 1)
+    sys.exit(0 if main(runs.parse(Options, sys.argv[1:], description=__doc__)) else 1)

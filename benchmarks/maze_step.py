@@ -18,11 +18,11 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-import tyro
 from gymnasium.vector import AutoresetMode, SyncVectorEnv
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-from mazes import PointMazeEnv, PointMazeVectorEnv  # noqa: E402
+from mazes import MAZES, PointMazeEnv, PointMazeVectorEnv  # noqa: E402
+from runs import fail, parse  # noqa: E402
 
 
 @dataclass
@@ -44,6 +44,9 @@ def run(envs, actions):
 
 
 def main(args):
+    if args.maze not in MAZES or min(args.num_envs, args.repeats) < 1 or args.steps < 10:
+        fail(f"--maze {args.maze!r} must be one of {', '.join(MAZES)}; --num-envs {args.num_envs} and --repeats "
+             f"{args.repeats} at least 1, --steps {args.steps} at least 10")
     os.sched_setaffinity(0, {min(os.sched_getaffinity(0))})
     actions = np.random.default_rng(0).uniform(-0.1, 0.1, (args.steps, args.num_envs, 2)).astype(np.float32)
     batched = PointMazeVectorEnv(args.num_envs, args.maze)
@@ -58,4 +61,4 @@ def main(args):
 
 
 if __name__ == "__main__":
-    main(tyro.cli(Args, description=__doc__))
+    main(parse(Args, sys.argv[1:], description=__doc__))

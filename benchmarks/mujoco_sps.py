@@ -23,6 +23,7 @@ included) over its wall time less its final evaluation (the same for every setti
 """
 
 import shlex
+import sys
 import tempfile
 import time
 from dataclasses import dataclass
@@ -34,9 +35,9 @@ from train_sps import ROOT, baseline_tree, print_ratio, side_by_side, timed_run
 
 import gymnasium as gym  # noqa: E402
 import numpy as np  # noqa: E402
-import tyro  # noqa: E402
 
 import rest  # noqa: E402
+import runs  # noqa: E402
 from runs import unset  # noqa: E402
 
 CLEANRL = dict(num_envs=1, num_steps=2048, num_minibatches=32, update_epochs=10)
@@ -137,4 +138,4 @@ def main(options):
 
 
 if __name__ == "__main__":
-    main(tyro.cli(Options, description=__doc__))
+    main(runs.parse(Options, sys.argv[1:], description=__doc__))

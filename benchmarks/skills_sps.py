@@ -42,9 +42,9 @@ import matplotlib  # noqa: E402
 matplotlib.use("Agg")  # files only, no display
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
-import tyro  # noqa: E402
 
 import rest  # noqa: E402
+import runs  # noqa: E402
 from runs import training_code  # noqa: E402
 
 BATCH = rest.PRESETS["maze"]["num_envs"] * rest.PRESETS["maze"]["num_steps"]  # env steps of one PPO iteration
@@ -153,4 +153,4 @@ def main(options):
 
 
 if __name__ == "__main__":
-    main(tyro.cli(Options, description=__doc__))
+    main(runs.parse(Options, sys.argv[1:], description=__doc__))

@@ -41,7 +41,8 @@ from unittest import mock
 ENVIRONMENT = dict(os.environ)
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, ROOT)
-import rest  # noqa: E402  (before numpy and torch, as in `python rest.py`)
+import rest  # noqa: E402
+import runs  # noqa: E402  (before numpy and torch, as in `python rest.py`)
 import numpy as np  # noqa: E402
 import torch  # noqa: E402
 import tyro  # noqa: E402
@@ -259,4 +260,4 @@ def main(options):
 
 
 if __name__ == "__main__":
-    main(tyro.cli(Options, description=__doc__))
+    main(runs.parse(Options, sys.argv[1:], description=__doc__))

@@ -7,6 +7,8 @@ import re
 import subprocess
 import sys
 
+import pytest
+
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 BENCHMARKS = os.path.join(ROOT, "benchmarks")
 RATIO = re.compile(r"this rest\.py / HEAD's: \d+\.\d{3}x \+- \d+\.\d{3} \(mean \+- std over (\d) alternating pairs")
@@ -77,3 +79,15 @@ def test_the_docs_table_of_equivalence_links_is_benchmarks_equivalent_json():
     for link in links:
         assert link["output"].rstrip().endswith("every family exactly equal")
         assert link["output"].count("largest relative difference 0\n") == 9
+
+
+@pytest.mark.parametrize("command", [["maze_step.py", "--num-envs", "0"], ["maze_step.py", "--repeats", "0"],
+                                     ["maze_step.py", "--maze", "NoSuchMaze"], ["maze_step.py", "--steps", "x"],
+                                     ["equivalence.py", "--baseline", "no-such-revision", "--flags=--env-id DoorMaze-v0"]])
+def test_a_benchmark_refuses_a_bad_value_in_one_line(command, tmp_path):
+    """A bad value stops a benchmark at once with one line naming it and exit status 2, never a traceback."""
+    done = subprocess.run([sys.executable, os.path.join(ROOT, "benchmarks", command[0]), *command[1:]], cwd=tmp_path,
+                          capture_output=True, text=True, timeout=120)
+    assert done.returncode == 2 and "Traceback" not in done.stderr, done.stderr
+    lines = [line for line in done.stderr.splitlines() if line.strip()]
+    assert len(lines) == 1 and lines[0].startswith(command[0] + ": error:") and command[2].split()[0] in lines[0]
