@@ -93,19 +93,14 @@ def compare(this, baseline):
     return rows
 
 
-def refuse(message):
-    print(f"equivalence.py: error: {message}", file=sys.stderr)
-    sys.exit(2)
-
-
 def main(options):
     baseline_flags = options.baseline_flags or options.flags
     if len(baseline_flags) != len(options.flags):
-        refuse("give --baseline-flags once per --flags, or not at all")
+        runs.fail("give --baseline-flags once per --flags, or not at all")
     known = subprocess.run(["git", "-C", ROOT, "rev-parse", "--verify", "--quiet", f"{options.baseline}^{{commit}}"],
                            capture_output=True)
     if known.returncode != 0:
-        refuse(f"--baseline {options.baseline!r} names no commit of this repository")
+        runs.fail(f"--baseline {options.baseline!r} names no commit of this repository")
     with tempfile.TemporaryDirectory() as work:
         tree = os.path.join(work, "baseline")
         os.makedirs(tree)
