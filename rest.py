@@ -672,8 +672,7 @@ def collect_rollout(args, training, envs, views, episodes):
             episodes.finished += list(zip(info["episode"]["r"][done], info["episode"]["l"][done]))
             if episodes.draw_skills:  # a new episode draws its skill z ~ p(z)
                 z = z.clone()  # never changed in place: the rollout keeps each step's z
-                z[torch.as_tensor(done, device=device)] = torch.randint(args.num_skills, (int(done.sum()),),
-                                                                         device=device)
+                z[torch.as_tensor(done, device=device)] = torch.randint(args.num_skills, (int(done.sum()),)).to(device)
         obs = next_obs
     episodes.obs, episodes.z = obs, z
     return Rollout(**{key: torch.stack(items) for key, items in steps.items()})
@@ -859,10 +858,11 @@ def record_visitation(args, training, positions, z):
 
 def start_block(args, training, envs, views, block, skill=None):
     """Fresh episodes for one block of training, from the block's own seed. `skill`: every env plays it for the
-    whole block (recurrent schedule, initial RND phase); None: each episode draws z ~ p(z) (parallel schedule)."""
+    whole block (recurrent schedule, initial RND phase); None: each episode draws z ~ p(z) (parallel schedule), on
+    the CPU as act's noise, whose generator the checkpoint keeps: --resume draws the same skills on any device."""
     obs, _ = envs.reset(seed=seed_of(args, "block", block))
     E, device = args.num_envs, training.device
-    z = torch.randint(args.num_skills, (E,), device=device) if skill is None else torch.full((E,), skill, device=device)
+    z = torch.randint(args.num_skills, (E,)).to(device) if skill is None else torch.full((E,), skill, device=device)
     return Episodes(obs=views.encode(obs), z=z, draw_skills=skill is None, running_return=torch.zeros(E, device=device))
 
 

@@ -1,5 +1,6 @@
 """Tests of rest.py: Eq. 7, GAE, Algorithm 1's schedule, checkpoints, determinism, the CLI."""
 
+import ast
 import json
 import math
 import os
@@ -234,6 +235,32 @@ def test_killed_run_resumes_to_the_same_metrics(tmp_path, monkeypatch):
     resumed = rest.main(rest.Args(resume=run_dir(killed)))
     assert resumed == expected
     assert read_history(killed) == read_history(whole)
+
+
+
+DRAWS = {"rand", "randn", "randint", "randperm", "multinomial", "normal", "bernoulli", "poisson"}
+
+
+def device_draws(source, name):
+    """The calls in `source` of a torch random draw that names a device, or that follows another tensor's device
+    (rand_like and its kind), as name:line."""
+    return [f"{name}:{node.lineno}" for node in ast.walk(ast.parse(source)) if isinstance(node, ast.Call)
+            and isinstance(node.func, ast.Attribute) and (node.func.attr.endswith("_like") and node.func.attr[:-5]
+                                                          in DRAWS or node.func.attr in DRAWS
+                                                          and any(k.arg == "device" for k in node.keywords))]
+
+
+def test_every_random_draw_of_training_is_made_by_the_cpu_generator():
+    """--resume restores the CPU generator's state (runs.write_checkpoint), not a GPU's: so every random draw of the
+    training code (skills z ~ p(z), action noise, minibatch order) is made on the CPU and then moved, and a resumed
+    --cuda run draws what the uninterrupted one drew. Read off the syntax trees: no draw names a device."""
+    assert device_draws("a = torch.randint(3, (2,), device=d); b = torch.randn_like(a); c = torch.randperm(4)",
+                        "example") == ["example:1", "example:1"]
+    found = []
+    for name in runs.TRAINING_CODE:
+        with open(os.path.join(ROOT, name)) as f:
+            found += device_draws(f.read(), name)
+    assert not found
 
 
 def read_history(args):
