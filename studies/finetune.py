@@ -15,6 +15,7 @@ finished: its curve and final return; per method the final return's per-seed val
 interval) and finetune_<env>.png (the mean curve per method, shaded its interval).
 """
 
+import hashlib
 import json
 import os
 import sys
@@ -46,14 +47,23 @@ def best_skill(folder):
     return int(np.argmax(runner.evaluation(folder)["episodic_return"]))
 
 
+def source_id(folder):
+    """Which saved run a source is: the sha1 of its checkpoint file, so that a source saved again (another
+    --checkpoints, or checkpoints shipped anew) is another run's start, never mistaken for the one fine-tuned before."""
+    with open(os.path.join(folder, "checkpoint.pt"), "rb") as f:
+        return hashlib.file_digest(f, "sha1").hexdigest()
+
+
 def job(method, seed, args):
-    """One run; method: 'scratch' or a source algorithm, whose best skill the run starts from."""
+    """One run; method: 'scratch' or a source algorithm, whose best skill the run starts from. Its key and folder
+    name the source's checkpoint (source_id): runs/finetune/<env>/<method>+<its first 8 hex digits>/<seed>."""
     source = None if method == "scratch" else os.path.join(args.checkpoints, f"{args.env_id}__{method}")
-    skill = None if source is None else best_skill(source)
-    directory = os.path.join("runs", "finetune", args.env_id, method, str(seed))
+    skill, checkpoint = (None, None) if source is None else (best_skill(source), source_id(source))
+    directory = os.path.join("runs", "finetune", args.env_id, method if source is None else
+                             f"{method}+{checkpoint[:8]}", str(seed))
     return runner.Job(f"{method} seed {seed}", dict(method=method, seed=seed),
                       dict(env_id=args.env_id, method=method, seed=seed, total_timesteps=args.total_timesteps,
-                           init_skill=skill), directory,
+                           init_skill=skill, source_checkpoint=checkpoint), directory,
                       [str(runner.ROOT / "rest.py"), "--env-id", args.env_id, "--algo", "ppo", "--seed", str(seed),
                        "--total-timesteps", str(args.total_timesteps), "--eval-every-rounds", "2",
                        "--runs-dir", os.path.dirname(directory), "--run-name", os.path.basename(directory),
@@ -74,10 +84,12 @@ def results_path(args):
 
 def summarise(runs, args):
     """Per method: the final return's per-seed values, mean and 95% interval, and the mean curve with intervals at
-    the env steps every seed evaluated."""
+    the env steps every seed evaluated, over the runs of this budget from the sources as they are now."""
     table = {}
     for method in ("scratch", *args.sources):
-        here = [r for r in runs if r["method"] == method and r["total_timesteps"] == args.total_timesteps]
+        source = None if method == "scratch" else source_id(os.path.join(args.checkpoints, f"{args.env_id}__{method}"))
+        here = [r for r in runs if r["method"] == method and r["total_timesteps"] == args.total_timesteps
+                and r.get("source_checkpoint") == source]  # the runs from today's sources only
         if not here:
             continue
         steps = sorted(set.intersection(*(set(r["env_steps"]) for r in here)))

@@ -86,10 +86,12 @@ def entry_of(job, finished):
                                                 "in_place")})
 
 
-def controls(env_id, seeds):
-    """The locomotion study's runs of env_id at rest.py's MuJoCo defaults, per algorithm, on these seeds."""
+def controls(env_id, seeds, args):
+    """The locomotion study's runs of env_id, per algorithm, on these seeds: at the budget and --rest-args the arms
+    change nothing else against (rest.py's MuJoCo defaults, scaled as the arms are), trained by this code."""
     runs = [r for r in (runner.read_json(CONTROLS) or {}).get("runs", []) if r["env_id"] == env_id
-            and not r["rest_args"] and r["total_timesteps"] == 1_000_000 and r["seed"] in seeds]
+            and r["rest_args"] == args.rest_args and r["total_timesteps"] == budget(1_000_000, args)
+            and r["seed"] in seeds and runner.trained_by_this_code(r.get("training_code"))]
     return {algo: summary_cell([r for r in runs if r["algo"] == algo]) for algo in ("rest", "diayn")
             if any(r["algo"] == algo for r in runs)}
 
@@ -103,10 +105,10 @@ def summarise(runs, args):
             here = sorted((r for r in runs if (r["test"], r["arm"], r["total_timesteps"], r["rest_args"]) ==
                            (test, arm, budget(steps, args), args.rest_args)), key=lambda r: r["seed"])
             if here:
-                cells[arm] = summary_cell(here)
+                cells[arm] = dict(summary_cell(here), total_timesteps=budget(steps, args))
         if cells:
             seeds = sorted({s for c in cells.values() for s in c["seeds"]})
-            table[test] = dict(arms=cells, control_env=control_env, controls=controls(control_env, seeds))
+            table[test] = dict(arms=cells, control_env=control_env, controls=controls(control_env, seeds, args))
     return table
 
 
@@ -130,6 +132,7 @@ def halfcheetah_table(report):
     for test, entry in report["summary"].items():
         for arm, c in entry["arms"].items():
             env_id, algo, flags, steps = TESTS[test][0][arm]
+            steps = c.get("total_timesteps", steps)  # what the arm ran (--scale)
             budget = "" if steps == 1_000_000 else f", {steps / 1e6:g}M env steps"
             rows.append([test, " ".join([rest.ALGORITHMS[algo].label, *flags]) + budget, env_id, *numbers(c)])
         for algo, c in entry["controls"].items():

@@ -10,9 +10,10 @@ Runs go to runs/locomotion/<env>/<algo>/<seed> (log in stdout.log). Writes, in .
     locomotion.json                every run's eval.json numbers, and per robot and algorithm the mean and 95%
                                    bootstrap interval over seeds of x_coverage (xy_coverage) and the mean max |x|
     figure6.png                    x against time of every skill (x-y robots: y against x), rows robots, columns
-                                   algorithms, the first seed (figure6_<robots>.png for robots besides the three;
-                                   none of --rest-args runs, which train in folders of their own, unless shipped)
-    checkpoints/<env>__<algo>/     the first seed's run for evaluation only (networks and normalisers, no
+                                   algorithms, seed 1 (else the first of --seeds; figure6_<robots>.png for robots
+                                   besides the three; none of --rest-args runs, which train in folders of their own,
+                                   unless shipped)
+    checkpoints/<env>__<algo>/     seed 1's run for evaluation only (networks and normalisers, no
                                    optimiser state): `python rest.py --eval results/checkpoints/Hopper-v4__rest`
 """
 
@@ -51,11 +52,12 @@ class Args(runner.Options):
     rest_args: str = ""
     """further rest.py flags for every run, as one string: --rest-args="--num-skills 4 --alpha 1" """
     ship_checkpoints: bool = False
-    """write the first seed's runs to results/checkpoints also at other settings than rest.py's MuJoCo defaults
-    (which always do)"""
+    """write seed 1's runs to results/checkpoints also at other settings than rest.py's MuJoCo defaults (which
+    always do)"""
 
 
 RESULTS = os.path.join("results", "locomotion.json")
+SHIPPED = 1  # the seed whose runs go to results/checkpoints (finetune.py, figure5.py and notebook 03 load them)
 METRICS = ("env_steps", "x_coverage", "forward", "backward", "in_place", "max_abs_x", "final_x", "episodic_return")
 
 
@@ -73,7 +75,7 @@ def figure_path(args):
 
 
 def ships(args):
-    """Whether the first seed's runs go to results/checkpoints (which Figure 6 and notebook 03 load): at rest.py's
+    """Whether seed 1's runs go to results/checkpoints (which Figure 6 and notebook 03 load): at rest.py's
     MuJoCo defaults, or when --ship-checkpoints asks for it, so a quick study at other settings never replaces them."""
     return args.ship_checkpoints or (args.total_timesteps == rest.PRESETS["mujoco"]["total_timesteps"]
                                      and not args.rest_args)
@@ -94,7 +96,7 @@ def checkpoint_dir(env_id, algo):
 
 
 def shipped_matches(entry):
-    """Whether results/checkpoints holds this run (its eval.json has the entry's numbers): the first seed's entry is
+    """Whether results/checkpoints holds this run (its eval.json has the entry's numbers): seed 1's entry is
     reused only with its checkpoint, which Figure 6 and the notebooks load."""
     shipped = runner.evaluation(checkpoint_dir(entry["env_id"], entry["algo"]))
     return shipped is not None and all(shipped.get(metric) == entry[metric] for metric in METRICS)
@@ -103,9 +105,9 @@ def shipped_matches(entry):
 def study(args):
     def entry_of(job, finished):
         """A run's line in RESULTS: what ran (budget, flags, its training code id, seconds) and its evaluation. The
-        first seed's run of the default study also goes to results/checkpoints, for evaluation."""
+        seed-1 run of the default study also goes to results/checkpoints, for evaluation."""
         result = runner.evaluation(job.run_dir)
-        if job.spec["seed"] == args.seeds[0] and ships(args):
+        if job.spec["seed"] == SHIPPED and ships(args):
             runs.copy_for_evaluation(job.run_dir, checkpoint_dir(job.spec["env_id"], job.spec["algo"]))
         return dict(job.key, **finished,
                     **{key: result[key] for key in METRICS + (("xy_coverage",) if "xy_coverage" in result else ())})
@@ -115,7 +117,7 @@ def study(args):
                 f"{max(result['max_abs_x']):.2f} m best")
 
     return runner.Study("locomotion", RESULTS, entry_of, partial(report_of, args=args), status,
-                        reusable=lambda job, entry: entry["seed"] != args.seeds[0] or not ships(args)
+                        reusable=lambda job, entry: entry["seed"] != SHIPPED or not ships(args)
                         or shipped_matches(entry))
 
 
@@ -227,15 +229,16 @@ def main(args):
         rest.resolve_args(rest.Args(env_id=env_id))  # an unknown id: rest.py's one-line error, now
         if rest.env_family(env_id) != "mujoco":
             runner.refuse(f"locomotion.py: error: --env-ids must be MuJoCo locomotion ids, got {env_id!r}")
-    start, first = time.time(), args.seeds[0]
+    start, first = time.time(), SHIPPED if SHIPPED in args.seeds else args.seeds[0]
     # seed after seed: a study stopped early has every robot and algorithm at its first seeds
     jobs = [job(env_id, algo, seed, args) for seed in args.seeds for env_id in args.env_ids for algo in args.algos]
     print(f"{len(jobs)} runs of {args.total_timesteps:,} env steps, {runner.where(args)}", flush=True)
 
     def figure6(runs):  # Figure 6's runs, while the study holds the results file
-        folders = {(r["env_id"], r["algo"]): checkpoint_dir(r["env_id"], r["algo"]) if ships(args) else
+        shipped = ships(args) and first == SHIPPED
+        folders = {(r["env_id"], r["algo"]): checkpoint_dir(r["env_id"], r["algo"]) if shipped else
                    run_dir(r["env_id"], r["algo"], first) for r in runs
-                   if r["seed"] == first and (ships(args) or not args.rest_args)}
+                   if r["seed"] == first and (shipped or not args.rest_args)}
         folders = {pair: f for pair, f in folders.items() if os.path.isfile(os.path.join(f, "checkpoint.pt"))}
         if folders:
             plot_figure6({pair: trajectories(f) for pair, f in folders.items()}, args.env_ids, args.algos, first,

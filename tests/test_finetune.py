@@ -1,5 +1,6 @@
 """studies/finetune.py: PPO on Hopper from a run's best skill against PPO from scratch."""
 
+import hashlib
 import json
 import os
 import subprocess
@@ -32,9 +33,11 @@ def test_fine_tuning_starts_from_each_runs_best_skill_writes_curves_and_reuses_f
         with open(tmp_path / "checkpoints" / f"Hopper-v4__{algo}" / "eval.json") as f:
             best = int(np.argmax(json.load(f)["episodic_return"]))
         assert by_method[algo]["init_skill"] == best
-        saved, _ = runs.load_checkpoint(str(tmp_path / "runs" / "finetune" / "Hopper-v4" / algo / "1"), rest.Args,
-                                        rest.PROGRESS)
-        assert (saved.init_skill, saved.init_from) == (best, str(tmp_path / "checkpoints" / f"Hopper-v4__{algo}"))
+        source = tmp_path / "checkpoints" / f"Hopper-v4__{algo}"
+        assert by_method[algo]["source_checkpoint"] == hashlib.sha1((source / "checkpoint.pt").read_bytes()).hexdigest()
+        folder = tmp_path / "runs" / "finetune" / "Hopper-v4" / f"{algo}+{by_method[algo]['source_checkpoint'][:8]}"
+        saved, _ = runs.load_checkpoint(str(folder / "1"), rest.Args, rest.PROGRESS)
+        assert (saved.init_skill, saved.init_from) == (best, str(source))
     assert by_method["scratch"]["init_skill"] is None
     assert all(r["env_steps"][-1] == 4096 and len(r["returns"]) == len(r["env_steps"]) for r in report["runs"])
     cell = report["summary"]["rest"]["final_return"]
@@ -42,6 +45,19 @@ def test_fine_tuning_starts_from_each_runs_best_skill_writes_curves_and_reuses_f
     assert (tmp_path / "results" / "finetune_hopper.png").stat().st_size > 5_000
     again = subprocess.run(argv + ["--skip-existing"], cwd=tmp_path, capture_output=True, text=True, timeout=600)
     assert again.returncode == 0 and again.stdout.count("(reused)") == 3, again.stdout + again.stderr[-2000:]
+    # a source saved anew (here: DIAYN's run trained again from another seed) is another start: trained again
+    rest.main(tiny_args(tmp_path / "checkpoints", "Hopper-v4", algo="diayn", num_skills=3, seed=2,
+                        run_name="Hopper-v4__diayn", overwrite=True))
+    third = subprocess.run(argv + ["--skip-existing"], cwd=tmp_path, capture_output=True, text=True, timeout=600)
+    assert third.returncode == 0 and third.stdout.count("(reused)") == 2, third.stdout + third.stderr[-2000:]
+    trained = [line for line in third.stdout.splitlines() if line.startswith("diayn seed 1: final return")]
+    assert len(trained) == 1 and not trained[0].endswith("(reused)"), third.stdout
+    with open(tmp_path / "results" / "finetune_hopper.json") as f:
+        report = json.load(f)
+    assert len(report["runs"]) == 4  # the run from the source before stays listed, apart
+    assert report["summary"]["diayn"]["final_return"]["per_seed"] == [
+        next(r for r in report["runs"] if r["method"] == "diayn" and r["source_checkpoint"] != by_method["diayn"][
+            "source_checkpoint"])["returns"][-1]]
 
 
 def test_a_missing_source_run_is_named_in_one_line(tmp_path):

@@ -9,7 +9,8 @@ import gymnasium as gym
 import numpy as np
 
 import rest
-from studies import variants  # noqa: F401  (registers the variants)
+import runs
+from studies import halfcheetah, variants  # noqa: F401  (variants registers the robots)
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 TINY = ("--rest-args=--num-skills 2 --num-envs 1 --num-steps 128 --num-minibatches 4 --update-epochs 2 "
@@ -58,7 +59,19 @@ def test_the_study_runs_each_test_s_arms_records_them_at_once_and_reuses_them(tm
         with open(tmp_path / "results" / "halfcheetah.json") as f:
             return json.load(f), done.stdout
 
+    # the locomotion study's runs the arms are read against: only those of the arms' budget (1M, scaled) and
+    # --rest-args, trained by this code, are controls
+    control = dict(env_id="Hopper-v4", algo="rest", seed=1, total_timesteps=640, rest_args=TINY.split("=", 1)[1],
+                   training_code=runs.training_code(), x_coverage=3, max_abs_x=[1.0, 2.0], forward=1, backward=0,
+                   in_place=1)
+    others = [dict(control, total_timesteps=1_000_000, x_coverage=9), dict(control, rest_args="", x_coverage=9),
+              dict(control, training_code="0" * 40, x_coverage=9)]
+    os.makedirs(tmp_path / "results")
+    (tmp_path / "results" / "locomotion.json").write_text(json.dumps(dict(runs=[control, *others])))
     report, _ = study()
+    assert report["summary"]["termination"]["controls"]["rest"]["x_coverage"]["per_seed"] == [3]
+    assert report["summary"]["termination"]["arms"]["rest"]["total_timesteps"] == 640
+    assert "ReST, 0.00064M env steps" in halfcheetah.halfcheetah_table(report)  # the budget the arm ran
     assert [(r["test"], r["arm"], r["env_id"], r["total_timesteps"]) for r in report["runs"]] == [
         ("termination", "diayn", "HopperNoTermination-v4", 640), ("termination", "rest", "HopperNoTermination-v4", 640),
         ("x_view", "diayn", "HalfCheetahXView-v4", 640), ("x_view", "rest", "HalfCheetahXView-v4", 640)]

@@ -108,6 +108,20 @@ def test_a_study_at_other_settings_keeps_the_shipped_checkpoints_and_its_own_ent
     assert all(r["env_steps"] == 768 for r in other["runs"] if r["total_timesteps"] == 768)
 
 
+
+def test_only_seed_1_s_runs_are_shipped_whatever_seed_comes_first(studied, tmp_path):
+    """results/checkpoints holds seed 1's runs (finetune.py, figure5.py and notebook 03 say so): a study of other
+    seeds alone, even one that ships, leaves them and Figure 6 (drawn from them) as they are."""
+    tmp_path = copy_of(studied, tmp_path)
+    shipped = {algo: (tmp_path / "results" / "checkpoints" / f"Hopper-v4__{algo}" / "checkpoint.pt").read_bytes()
+               for algo in ("rest", "diayn")}
+    figure = (tmp_path / "results" / "figure6.png").read_bytes()
+    report, _ = study(tmp_path, *RUNS, "--seeds", "3", "--total-timesteps", "640", "--skip-existing")
+    assert sorted(r["seed"] for r in report["runs"]) == [1, 1, 2, 2, 3, 3]
+    for algo, saved in shipped.items():
+        assert (tmp_path / "results" / "checkpoints" / f"Hopper-v4__{algo}" / "checkpoint.pt").read_bytes() == saved
+    assert (tmp_path / "results" / "figure6.png").read_bytes() == figure
+
 @pytest.mark.parametrize("env_id", ["DoorMaze-v0", "Nope-v0"])
 def test_refuses_an_env_that_is_not_a_robot(tmp_path, env_id):
     done = subprocess.run([sys.executable, SCRIPT, "--env-ids", env_id], cwd=tmp_path, capture_output=True,
