@@ -81,11 +81,12 @@ class Args(runner.Options):
     """mazes to run the baselines on besides those of --runs (the baselines run on every maze)"""
     navigation: tuple[NavigationAlgo, ...] = ()
     """algorithms whose skills are the navigation study's runs on every maze of --mazes
-    (runs/navigation/<maze>/<algo>/<seed>); a run that is not there is trained first, as studies/navigation.py
-    trains it, and recorded in results/navigation.json (so a fresh clone can go on with --skip-existing); not
-    beside a running navigation study, which writes that file too"""
+    (runs/navigation/<maze>/<algo>/<seed>, at the default budget); a run that is not there is trained first, as
+    studies/navigation.py trains it, and recorded in its results file (results/navigation.json: a fresh clone can go
+    on with --skip-existing); not beside a running navigation study, which writes that file too"""
     navigation_timesteps: int = 2_000_000
-    """the budget of those runs (studies/navigation.py's --total-timesteps)"""
+    """the budget of those runs (studies/navigation.py's --total-timesteps); another budget's runs are another
+    navigation study's, --name navigation_<budget in millions>M (the 10M study's navigation_10M): its folders and file"""
     seeds: tuple[int, ...] = (1, 2, 3)
     """seeds of every method (torch, the training goals, the evaluation's action noise)"""
     total_timesteps: int = 300_000
@@ -330,7 +331,8 @@ def settings_of(args, maze):
 
 def sources_per_maze(args):
     """maze name -> (Maze, env id, {method: folder template}), from --runs (each maze read from its run) and --mazes."""
-    table = {name: (mazes.MAZES[name], f"{name}-v0", {algo: navigation.run_dir(name, algo, "{seed}")
+    table = {name: (mazes.MAZES[name], f"{name}-v0", {algo: navigation.run_dir(name, algo, "{seed}",
+                                                                               navigation_study(args).name)
                                                         for algo in args.navigation}) for name in args.mazes}
     for pair in args.runs:
         name, _, template = pair.partition("=")
@@ -366,13 +368,22 @@ def entry_of(job, finished):
                 training_code=finished["training_code"])
 
 
+def navigation_study(args):
+    """The navigation study whose runs give --navigation's skills: the default study at its budget, else the study
+    of that budget, --name navigation_<budget in millions>M, so that a run of one budget never stands in for, or
+    replaces, one of another."""
+    steps = args.navigation_timesteps
+    return navigation.Args(total_timesteps=steps, name="navigation" if steps == navigation.Args.total_timesteps
+                           else f"navigation_{navigation.millions(steps)}")
+
+
 def navigation_run(maze, algo, seed, args):
     """Train the navigation study's run of maze x algo x seed where its folder holds no finished run, as
     `studies/navigation.py --skip-existing` would, and record it in its results file unless that file has the run
     already (a fresh clone has the entries but not the folders): the entry recorded first stays, and a re-run's
     differences are printed (the same seed on another CPU can round differently and train to other skills).
     Whether the run is there."""
-    options = navigation.Args(total_timesteps=args.navigation_timesteps)
+    options = navigation_study(args)
     study, job = navigation.study(options), navigation.job(maze, algo, seed, options)
     if runner.finished_folder(job) is not None:
         return True
@@ -384,7 +395,7 @@ def navigation_run(maze, algo, seed, args):
         print(f"downstream.py: the navigation run {job.run_dir} failed (its stdout.log)", flush=True)
     elif recorded is not None and recorded["state_coverage_repeats"] != result["state_coverage_repeats"]:
         print(f"{maze} {algo} seed {seed}: trained again for its skills, SC {result['state_coverage']:.2f} MI "
-              f"{result['mutual_information']:.2f}; results/navigation.json keeps the run recorded first, SC "
+              f"{result['mutual_information']:.2f}; {study.results} keeps the run recorded first, SC "
               f"{recorded['state_coverage']:.2f} MI {recorded['mutual_information']:.2f}", flush=True)
     return result is not None
 

@@ -194,8 +194,9 @@ def test_a_killed_study_keeps_its_finished_entries_and_goes_on_to_the_same_resul
 
 
 def test_navigation_skills_are_trained_where_missing_recorded_and_then_reused(tmp_path, monkeypatch, capsys):
-    """--navigation: the skills are the navigation study's run; where its folder holds none, the run is trained as
-    studies/navigation.py trains it and recorded in results/navigation.json; an entry of the downstream file is
+    """--navigation: the skills are the navigation study's run of that budget (here not the default one: the study
+    --name navigation_0.0384M); where its folder holds none, the run is trained as studies/navigation.py trains it
+    and recorded in that study's results file, results/navigation.json untouched; an entry of the downstream file is
     reused without the folder (a fresh clone). A run trained again where the navigation file has it already (a
     fresh clone's entries without their folders) leaves the entry recorded first, and says how the two differ."""
     flags = ["--mazes", "DoorMaze", "--navigation", "rest", "--navigation-timesteps", "38400", "--seeds", "1",
@@ -203,9 +204,9 @@ def test_navigation_skills_are_trained_where_missing_recorded_and_then_reused(tm
              "--eval-every", "300"]
     monkeypatch.chdir(tmp_path)
     downstream.main(tyro.cli(downstream.Args, args=flags))
-    folder = os.path.join("runs", "navigation", "DoorMaze", "rest", "1")
-    assert os.path.isfile(os.path.join(folder, "checkpoint.pt"))
-    [recorded] = read("results/navigation.json")["runs"]
+    folder = os.path.join("runs", "navigation_0.0384M", "DoorMaze", "rest", "1")
+    assert os.path.isfile(os.path.join(folder, "checkpoint.pt")) and not os.path.exists("results/navigation.json")
+    [recorded] = read("results/navigation_0.0384M.json")["runs"]
     assert (recorded["maze"], recorded["algo"], recorded["seed"], recorded["total_timesteps"]) == (
         "DoorMaze", "rest", 1, 38400)
     with open(os.path.join(folder, "eval.json")) as f:
@@ -216,14 +217,14 @@ def test_navigation_skills_are_trained_where_missing_recorded_and_then_reused(tm
     downstream.main(tyro.cli(downstream.Args, args=flags + ["--skip-existing"]))
     assert not os.path.exists("runs") and without_times(read("results/downstream_DoorMaze.json")["entries"]) == \
         without_times(first)
-    report = read("results/navigation.json")
+    report = read("results/navigation_0.0384M.json")
     report["runs"][0]["state_coverage_repeats"] = [0.01] * 3  # as the same seed trained on another CPU may end
-    with open("results/navigation.json", "w") as f:
+    with open("results/navigation_0.0384M.json", "w") as f:
         json.dump(report, f)
     capsys.readouterr()
     downstream.main(tyro.cli(downstream.Args, args=flags))
     assert os.path.isfile(os.path.join(folder, "checkpoint.pt"))  # trained again for its skills
-    [kept] = read("results/navigation.json")["runs"]
+    [kept] = read("results/navigation_0.0384M.json")["runs"]
     assert kept["state_coverage_repeats"] == [0.01] * 3
     assert "DoorMaze rest seed 1: trained again for its skills" in capsys.readouterr().out
 
