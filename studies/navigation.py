@@ -18,6 +18,7 @@ Runs go to runs/navigation/<maze>/<algo>/<seed>; in ./results:
     exploration_degradation.png  Figure 1 on DoorMaze (when rest and diayn are among --algos)
 """
 
+import hashlib
 import json
 import os
 import sys
@@ -91,9 +92,20 @@ def maze_command(env_id, algo, seed, total_timesteps, directory, *flags):
             "--eval-every-rounds", "2", *flags]
 
 
+def maze_file(env_id):
+    """The sha1 of a maze file's bytes (None for a built-in maze's id): which maze of its name a run trained on."""
+    if env_id is None or not env_id.endswith(".json"):
+        return None
+    with open(env_id, "rb") as f:
+        return hashlib.file_digest(f, "sha1").hexdigest()
+
+
 def job(maze, algo, seed, args, env_id=None):
-    """One run; its key has the budget and any --rest-args (None: the recorded entries of no further flags)."""
-    directory, spec = run_dir(maze, algo, seed, args.name, args.rest_args), dict(maze=maze, algo=algo, seed=seed)
+    """One run; its key has the budget and any --rest-args (None: the recorded entries of no further flags). A maze
+    file's run folder also names the file's content (maze_file), so an edited maze of the same name trains anew."""
+    digest = maze_file(env_id)
+    directory = run_dir(maze, algo, seed, args.name, args.rest_args + (f" maze {digest}" if digest else ""))
+    spec = dict(maze=maze, algo=algo, seed=seed)
     key = dict(spec, total_timesteps=args.total_timesteps, rest_args=args.rest_args or None)
     return runner.Job(f"{maze} {algo} seed {seed}", spec, key, directory, maze_command(
         env_id or f"{maze}-v0", algo, seed, args.total_timesteps, directory, *runner.flags_of(args.rest_args)))
@@ -101,8 +113,9 @@ def job(maze, algo, seed, args, env_id=None):
 
 def entry_of(job, finished):
     """A finished run's line in the results file: what ran, its evaluation, and every evaluation of its training."""
-    result = runner.evaluation(job.run_dir)
+    result, digest = runner.evaluation(job.run_dir), maze_file(job.command[2])  # the command's --env-id
     return dict({key: value for key, value in job.key.items() if value is not None}, run_dir=job.run_dir,
+                **({"maze_file": digest} if digest else {}),
                 training_code=finished["training_code"], env_steps=result["env_steps"],
                 train_seconds=runs.training_seconds(job.run_dir),
                 **{key: result[key] for key in ("state_coverage", "mutual_information", "state_coverage_repeats",
@@ -115,7 +128,8 @@ def study(args):
     return runner.Study("navigation", os.path.join("results", f"{args.name}.json"), entry_of,
                         partial(report_of, args=args),
                         lambda e: f"SC {e['state_coverage']:.2f} MI {e['mutual_information']:.2f}",
-                        recorded=lambda e: "history" in e and "total_timesteps" in e)
+                        recorded=lambda e: "history" in e and "total_timesteps" in e,
+                        reusable=lambda job, e: e.get("maze_file") == maze_file(job.command[2]))  # the same maze
 
 
 def report_of(runs, previous, args, **extra):

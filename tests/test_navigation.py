@@ -1,6 +1,7 @@
 """Tests of studies/navigation.py: its aggregation (per-seed values, intervals, probability of improvement,
 curves against env steps) and a tiny study."""
 
+import hashlib
 import importlib.util
 import json
 import os
@@ -166,6 +167,18 @@ def test_a_maze_file_joins_the_study_under_its_own_name(tmp_path, monkeypatch):
     assert [(r["maze"], r["algo"], r["env_steps"]) for r in report["runs"]] == [("LMaze", "rest", 38400)]
     assert report["aggregates"]["LMaze"]["rest"]["state_coverage"]["per_seed"].keys() == {"1"}
     assert (tmp_path / "results" / "LMaze.png").stat().st_size > 0
+    # the same maze's name with other walls is another maze: trained again, in a folder of its own, its entry in
+    # place of the other's
+    first = report["runs"][0]
+    maze_file.write_text(json.dumps({"name": "LMaze", "walls": [[0.5, 0.3, 0.5, 1.0]], "start": [0.25, 0.25],
+                                     "horizon": 50}))
+    navigation.main(navigation.Args(mazes=(), maze_files=(str(maze_file),), algos=("rest",), seeds=(1,),
+                                    total_timesteps=38400, workers=1, skip_existing=True))
+    with open(tmp_path / "results" / "navigation.json") as f:
+        [again] = json.load(f)["runs"]
+    assert again["maze_file"] != first["maze_file"] and again["run_dir"] != first["run_dir"]
+    assert again["maze_file"] == hashlib.sha1(maze_file.read_bytes()).hexdigest()
+    assert os.path.isfile(os.path.join(first["run_dir"], "checkpoint.pt"))  # the other maze's run is left alone
     maze_file.write_text(json.dumps({"name": "LMaze", "walls": [], "start": [0.25, 0.25]}))
     with pytest.raises(SystemExit) as exit_status:
         navigation.main(navigation.Args(mazes=(), maze_files=(str(maze_file),), algos=("rest",), seeds=(1,)))
