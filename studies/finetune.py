@@ -15,7 +15,6 @@ finished: its curve and final return; per method the final return's per-seed val
 interval) and finetune_<env>.png (the mean curve per method, shaded its interval).
 """
 
-import hashlib
 import json
 import os
 import sys
@@ -50,8 +49,7 @@ def best_skill(folder):
 def source_id(folder):
     """Which saved run a source is: the sha1 of its checkpoint file, so that a source saved again (another
     --checkpoints, or checkpoints shipped anew) is another run's start, never mistaken for the one fine-tuned before."""
-    with open(os.path.join(folder, "checkpoint.pt"), "rb") as f:
-        return hashlib.file_digest(f, "sha1").hexdigest()
+    return runner.file_digest(os.path.join(folder, "checkpoint.pt"))
 
 
 def job(method, seed, args):

@@ -18,7 +18,6 @@ Runs go to runs/navigation/<maze>/<algo>/<seed>; in ./results:
     exploration_degradation.png  Figure 1 on DoorMaze (when rest and diayn are among --algos)
 """
 
-import hashlib
 import json
 import os
 import sys
@@ -94,10 +93,7 @@ def maze_command(env_id, algo, seed, total_timesteps, directory, *flags):
 
 def maze_file(env_id):
     """The sha1 of a maze file's bytes (None for a built-in maze's id): which maze of its name a run trained on."""
-    if env_id is None or not env_id.endswith(".json"):
-        return None
-    with open(env_id, "rb") as f:
-        return hashlib.file_digest(f, "sha1").hexdigest()
+    return runner.file_digest(env_id) if env_id is not None and env_id.endswith(".json") else None
 
 
 def job(maze, algo, seed, args, env_id=None):

@@ -285,6 +285,12 @@ def read_json(path):
     return load_json(path) if os.path.isfile(path) else None
 
 
+def file_digest(path):
+    """The sha1 of a file's bytes: which one of the files of its name a run was made from (a maze, a checkpoint)."""
+    with open(path, "rb") as f:
+        return hashlib.file_digest(f, "sha1").hexdigest()
+
+
 def evaluation(run_dir):
     """A finished run's final evaluation: its eval.json."""
     return read_json(os.path.join(run_dir, "eval.json"))
