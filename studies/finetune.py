@@ -46,6 +46,11 @@ def best_skill(folder):
     return int(np.argmax(runner.evaluation(folder)["episodic_return"]))
 
 
+def source_folder(method, args):
+    """The saved run whose best skill `method` fine-tunes (None for scratch): <--checkpoints>/<env>__<method>."""
+    return None if method == "scratch" else os.path.join(args.checkpoints, f"{args.env_id}__{method}")
+
+
 def source_id(folder):
     """Which saved run a source is: the sha1 of its checkpoint file, so that a source saved again (another
     --checkpoints, or checkpoints shipped anew) is another run's start, never mistaken for the one fine-tuned before."""
@@ -55,7 +60,7 @@ def source_id(folder):
 def job(method, seed, args):
     """One run; method: 'scratch' or a source algorithm, whose best skill the run starts from. Its key and folder
     name the source's checkpoint (source_id): runs/finetune/<env>/<method>+<its first 8 hex digits>/<seed>."""
-    source = None if method == "scratch" else os.path.join(args.checkpoints, f"{args.env_id}__{method}")
+    source = source_folder(method, args)
     skill, checkpoint = (None, None) if source is None else (best_skill(source), source_id(source))
     directory = os.path.join("runs", "finetune", args.env_id, method if source is None else
                              f"{method}+{checkpoint[:8]}", str(seed))
@@ -85,7 +90,7 @@ def summarise(runs, args):
     the env steps every seed evaluated, over the runs of this budget from the sources as they are now."""
     table = {}
     for method in ("scratch", *args.sources):
-        source = None if method == "scratch" else source_id(os.path.join(args.checkpoints, f"{args.env_id}__{method}"))
+        source = None if method == "scratch" else source_id(source_folder(method, args))
         here = [r for r in runs if r["method"] == method and r["total_timesteps"] == args.total_timesteps
                 and r.get("source_checkpoint") == source]  # the runs from today's sources only
         if not here:
@@ -116,7 +121,7 @@ def plot(table, args, path):
 
 def main(args):
     for method in args.sources:
-        folder = os.path.join(args.checkpoints, f"{args.env_id}__{method}")
+        folder = source_folder(method, args)
         try:  # a finished run's eval.json names its best skill
             best_skill(folder)
         except (ValueError, KeyError, TypeError, IndexError) as error:
