@@ -103,10 +103,10 @@ def expected_claims():
                                      capture_output=True, text=True, check=True).stdout)
     degradation = results("navigation.json")["exploration_degradation"]
     seeds = [key for key in degradation["diayn_training"] if key.isdigit()]
-    # the words of the table's claims: "intervals apart on 3 mazes, not on DoorMaze", "every seed pair on 9RoomMaze
+    # the words of the table's claims: "intervals apart on 3 mazes, not on CenterMaze", "every seed pair on 9RoomMaze
     # only", "the intervals overlapping on all four", "the highest mean SC", "... means inside its interval"
     mazes_apart = [maze for maze in nav if apart(nav, maze, "diayn")]
-    assert sorted(mazes_apart) == sorted(set(nav) - {"DoorMaze"})
+    assert sorted(mazes_apart) == sorted(set(nav) - {"CenterMaze"})
     every_pair = [maze for maze in nav if all(improvement(nav, maze, algo) == 1 for algo in paper_baselines)]
     assert every_pair == ["9RoomMaze"]
     mi_gaps = [-gap(nav, maze, "diayn", mi) for maze in nav]
@@ -130,8 +130,9 @@ def expected_claims():
     def independent_wins(maze, family):  # P(X-i > X) in SC over seed pairs
         from studies.plumbing.stats import probability_of_improvement
         return probability_of_improvement(*(list(nav[maze][a][sc]["per_seed"].values()) for a in (f"{family}-i", family)))
-    # "DADS-i covers more than DADS in every seed pair on every maze", "DIAYN more than DIAYN-i"
-    assert all(independent_wins(maze, "dads") == 1 for maze in nav)
+    # "DADS-i covers more than DADS in every seed pair on three mazes ... and in 80% of them on 9RoomMaze", "DIAYN
+    # more than DIAYN-i"
+    assert all(independent_wins(maze, "dads") == 1 for maze in nav if maze != "9RoomMaze")
     diayn_i_wins = [independent_wins(maze, "diayn") for maze in nav]
     assert max(diayn_i_wins) < 0.5
     behaviours = results("figure5.json")["robots"]
@@ -149,14 +150,17 @@ def expected_claims():
     return {
         "parallel training abandons explored states": [
             f"{round(grid['parallel']['coverage'] * 4)} of 4 states in parallel",
-            f"{round(grid['rest']['coverage'] * 4)} of 4 with ReST", f"seeds {', '.join(seeds)}",
+            f"{round(grid['rest']['coverage'] * 4)} of 4 with ReST",
+            f"seeds {seeds[0]}-{seeds[-1]}" if seeds == [str(s) for s in range(1, len(seeds) + 1)] and len(seeds) > 2
+            else f"seeds {', '.join(seeds)}",
             f"{degradation['diayn_training']['mean_cells_50']:.0%} of the right room in training",
             f"converged {degradation['diayn_converged']['mean_cells_50']:.0%}",
             f"ReST {degradation['rest_converged']['mean_cells_50']:.0%}"],
         "ReST covers more than DIAYN on every maze": [
             f"9RoomMaze +{gap(nav, '9RoomMaze', 'diayn'):.2f}", cell(nav["9RoomMaze"]["rest"][sc]),
             cell(nav["9RoomMaze"]["diayn"][sc]), f"intervals apart on {len(mazes_apart)} mazes",
-            f"+{gap(nav, 'DoorMaze', 'diayn'):.2f}, P = {improvement(nav, 'DoorMaze', 'diayn'):.2f}"],
+            f"not on CenterMaze (+{gap(nav, 'CenterMaze', 'diayn'):.2f}, P = {improvement(nav, 'CenterMaze', 'diayn'):.2f})",
+            f"DoorMaze +{gap(nav, 'DoorMaze', 'diayn'):.2f}, P = {improvement(nav, 'DoorMaze', 'diayn'):.2f}"],
         "ReST covers more than every parallel baseline on every maze": [
             cell(nav["CenterMaze"]["dads-i"][sc]), cell(nav["CenterMaze"]["rest"][sc])],
         "ReST's MI is comparable to DIAYN's": [
@@ -164,6 +168,7 @@ def expected_claims():
             cell(nav["9RoomMaze"]["diayn"][mi])],
         "one network per skill is \"not so different\"": [
             f"(CenterMaze {nav['CenterMaze']['dads-i'][sc]['mean']:.2f} against {nav['CenterMaze']['dads'][sc]['mean']:.2f})",
+            f"in {independent_wins('9RoomMaze', 'dads'):.0%} of them on 9RoomMaze",
             f"(P(DIAYN-i > DIAYN) {min(diayn_i_wins):.2f}-{max(diayn_i_wins):.2f})"],
         "running, flipped running, backflip and dashing skills": [f"past {tilt[1]:g} rad of tilt"],
         "ReST needs more samples than DIAYN": [
@@ -302,6 +307,8 @@ def test_the_docs_navigation_readings_quote_the_results_files():
 
     door = nav["DoorMaze"]["diayn"]["state_coverage"]["rest_improvement_probability"]
     assert f"DoorMaze against DIAYN (+{gap(nav, 'DoorMaze'):.2f}, P = {door:.2f})" in docs
+    center = nav["CenterMaze"]["diayn"]["state_coverage"]["rest_improvement_probability"]
+    assert f"CenterMaze against DIAYN (+{gap(nav, 'CenterMaze'):.2f}, P = {center:.2f}), where the intervals overlap" in docs
     assert f"largest on 9RoomMaze (+{gap(nav, '9RoomMaze'):.2f})" in docs
     assert max(nav, key=lambda maze: gap(nav, maze)) == "9RoomMaze"
     curve = long["curves"]["9RoomMaze"]["rest"]

@@ -10,6 +10,7 @@ import pytest
 
 from cli import refused_cli
 from studies import halfcheetah, locomotion, navigation, sensitivity, tables
+from studies.plumbing import runner
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
@@ -362,6 +363,13 @@ def test_the_docs_table_of_what_re_making_changed_is_the_files_it_compares():
         shown = ", ".join(f"{label} {ratio}" for label, ratio in ratios.items())
         assert rows["skills_sps.json"][column].endswith(shown)
     assert shipped("skills_sps.json")["training_code"].startswith("7a274af6")
+    mazes = ("DoorMaze", "CenterMaze", "4RoomMaze", "9RoomMaze")
+    for column, commit in ((1, None), (0, "29c7389")):
+        sc = shipped("navigation.json", commit)["aggregates"]
+        shown = ", ".join(f"{label} " + " / ".join(f"{sc[m][algo]['state_coverage']['mean']:.2f}" for m in mazes)
+                          for algo, label in (("rest", "ReST"), ("diayn", "DIAYN")))
+        assert rows["navigation.json"][column].endswith(shown)
+    assert all(runner.trained_by_this_code(code) for code in shipped("navigation.json")["training_code_versions"])
 
 
 @pytest.mark.parametrize("study, content, named", [
