@@ -122,8 +122,10 @@ def expected_claims():
     sensitivity = results("sensitivity.json")["claim"]
     families = [f for name, f in results("tabular_study.json")["families"].items() if name.startswith(("3x3", "4x4"))]
     downstream = results("downstream_9RoomMaze.json")["aggregates"]
-    assert max(a["success"]["mean"] for m, a in downstream.items() if m not in ("flat", "untrained")) == \
-        downstream["rest"]["success"]["mean"]
+    # "over skills ReST's ..., level with the best, DIAYN-i's ...": the best other source's interval overlaps ReST's
+    best = max((m for m in downstream if m not in ("flat", "untrained", "rest")),
+               key=lambda m: downstream[m]["success"]["mean"])
+    assert best == "diayn-i" and downstream["rest"]["success"]["ci95"][1] >= downstream[best]["success"]["ci95"][0]
     finetune = results("finetune_hopper.json")["summary"]
     ppo = results("ppo_check.json")["summary"]["Hopper-v4"]
 
@@ -203,7 +205,8 @@ def expected_claims():
         "far-reaching skills on Ant": [
             f"{cell(ant['diayn']['xy_coverage'], 1)} x-y cells", f"ReST's {cell(ant['rest']['xy_coverage'], 1)}"],
         "skills for goal reaching": [
-            f"flat PPO {cell(downstream['flat']['success'])}", f"ReST's, {cell(downstream['rest']['success'])}"],
+            f"flat PPO {cell(downstream['flat']['success'])}", f"ReST's {cell(downstream['rest']['success'])}",
+            f"DIAYN-i's {cell(downstream['diayn-i']['success'])}"],
         "a skill as PPO's head start": [
             f"from ReST's best skill {cell(finetune['rest']['final_return'], 0)}",
             f"from scratch {cell(finetune['scratch']['final_return'], 0)}"],

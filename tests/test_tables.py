@@ -370,6 +370,11 @@ def test_the_docs_table_of_what_re_making_changed_is_the_files_it_compares():
                           for algo, label in (("rest", "ReST"), ("diayn", "DIAYN")))
         assert rows["navigation.json"][column].endswith(shown)
     assert all(runner.trained_by_this_code(code) for code in shipped("navigation.json")["training_code_versions"])
+    for column, commit in ((1, None), (0, "29c7389")):
+        files = [shipped(f"downstream_{maze}.json", commit)["aggregates"] for maze in ("9RoomMaze", "4RoomMaze")]
+        shown = ", ".join(f"{label} " + " / ".join(f"{found[algo]['success']['mean']:.2f}" for found in files)
+                          for algo, label in (("rest", "ReST"), ("diayn", "DIAYN"), ("flat", "flat PPO")))
+        assert rows["downstream_9RoomMaze.json, downstream_4RoomMaze.json"][column].endswith(shown)
 
 
 @pytest.mark.parametrize("study, content, named", [
