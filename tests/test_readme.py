@@ -80,6 +80,13 @@ def cell(stats, digits=2):
     return f"{stats['mean']:.{digits}f} [{low:.{digits}f}, {high:.{digits}f}]"
 
 
+def seed_span(keys, joiner):
+    """The seeds among `keys` as the text writes them: "1-3" for three or more consecutive ones, else joined."""
+    numbers = [int(key) for key in keys if key.isdigit()]
+    consecutive = len(numbers) > 2 and numbers == list(range(numbers[0], numbers[-1] + 1))
+    return f"{numbers[0]}-{numbers[-1]}" if consecutive else joiner.join(map(str, numbers))
+
+
 def expected_claims():
     """Per claim, the phrases its number cell must hold, each computed from the results files."""
     nav, long = results("navigation.json")["aggregates"], results("navigation_10M.json")["aggregates"]
@@ -153,8 +160,7 @@ def expected_claims():
         "parallel training abandons explored states": [
             f"{round(grid['parallel']['coverage'] * 4)} of 4 states in parallel",
             f"{round(grid['rest']['coverage'] * 4)} of 4 with ReST",
-            f"seeds {seeds[0]}-{seeds[-1]}" if seeds == [str(s) for s in range(1, len(seeds) + 1)] and len(seeds) > 2
-            else f"seeds {', '.join(seeds)}",
+            f"seeds {seed_span(seeds, ', ')}",
             f"{degradation['diayn_training']['mean_cells_50']:.0%} of the right room in training",
             f"converged {degradation['diayn_converged']['mean_cells_50']:.0%}",
             f"ReST {degradation['rest_converged']['mean_cells_50']:.0%}"],
@@ -238,9 +244,7 @@ def test_the_front_page_s_figure_and_install_numbers_are_the_results_files():
     assert f"DIAYN's skills visit {seed_1['diayn_training']:.0%} of the right room's 50 x 50 cells, (b) its " \
            f"converged skills {seed_1['diayn_converged']:.0%}, (c) ReST's {seed_1['rest_converged']:.0%}" in text
     def seeds(shares):  # "1 and 5", "1-3"
-        numbers = [int(key) for key in shares if key.isdigit()]
-        consecutive = len(numbers) > 2 and numbers == list(range(numbers[0], numbers[-1] + 1))
-        return f"{numbers[0]}-{numbers[-1]}" if consecutive else " and ".join(map(str, numbers))
+        return seed_span(shares, " and ")
     short = navigation["exploration_degradation"]["rest_converged"]
     long = results("navigation_10M.json")["exploration_degradation"]["rest_converged"]
     assert f"over seeds {seeds(short)}, {short['mean_cells_50']:.0%}; at 10M env steps (seeds {seeds(long)}), " \
