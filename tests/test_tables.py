@@ -363,18 +363,24 @@ def test_the_docs_table_of_what_re_making_changed_is_the_files_it_compares():
         shown = ", ".join(f"{label} {ratio}" for label, ratio in ratios.items())
         assert rows["skills_sps.json"][column].endswith(shown)
     assert shipped("skills_sps.json")["training_code"].startswith("7a274af6")
+    def means(row, tables, metric, labels):
+        """The row's after and before cells end with each algorithm's means over seeds of `metric`, one per table of
+        tables(commit), written as the docs write them: "ReST 0.55 / 0.65, DIAYN ..."."""
+        for column, commit in ((1, None), (0, "29c7389")):
+            found = tables(commit)
+            shown = ", ".join(f"{label} " + " / ".join(f"{table[algo][metric]['mean']:.2f}" for table in found)
+                              for algo, label in labels)
+            assert rows[row][column].endswith(shown), (row, commit)
+
     mazes = ("DoorMaze", "CenterMaze", "4RoomMaze", "9RoomMaze")
-    for column, commit in ((1, None), (0, "29c7389")):
-        sc = shipped("navigation.json", commit)["aggregates"]
-        shown = ", ".join(f"{label} " + " / ".join(f"{sc[m][algo]['state_coverage']['mean']:.2f}" for m in mazes)
-                          for algo, label in (("rest", "ReST"), ("diayn", "DIAYN")))
-        assert rows["navigation.json"][column].endswith(shown)
+    means("navigation.json", lambda commit: [shipped("navigation.json", commit)["aggregates"][m] for m in mazes],
+          "state_coverage", (("rest", "ReST"), ("diayn", "DIAYN")))
     assert all(runner.trained_by_this_code(code) for code in shipped("navigation.json")["training_code_versions"])
-    for column, commit in ((1, None), (0, "29c7389")):
-        files = [shipped(f"downstream_{maze}.json", commit)["aggregates"] for maze in ("9RoomMaze", "4RoomMaze")]
-        shown = ", ".join(f"{label} " + " / ".join(f"{found[algo]['success']['mean']:.2f}" for found in files)
-                          for algo, label in (("rest", "ReST"), ("diayn", "DIAYN"), ("flat", "flat PPO")))
-        assert rows["downstream_9RoomMaze.json, downstream_4RoomMaze.json"][column].endswith(shown)
+    downstream = [f"downstream_{maze}.json" for maze in ("9RoomMaze", "4RoomMaze")]
+    means(", ".join(downstream), lambda commit: [shipped(name, commit)["aggregates"] for name in downstream],
+          "success", (("rest", "ReST"), ("diayn", "DIAYN"), ("flat", "flat PPO")))
+    assert all(runner.trained_by_this_code(code, ("studies/downstream.py",))
+               for name in downstream for code in shipped(name)["training_code_versions"])
 
 
 @pytest.mark.parametrize("study, content, named", [
