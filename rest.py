@@ -9,12 +9,12 @@ via Recurrent Skill Training" (NeurIPS 2022), with the parallel baselines DIAYN 
     python rest.py --eval runs/<run>                         # reload a checkpoint, evaluate again
     python rest.py --resume runs/<run>                       # continue a killed run
 
-Sections: arguments, environments, networks (skill policy, RND pair, baseline models), intrinsic rewards
-(Eq. 7 for ReST, Eq. 3 for DIAYN, Eq. 4 for DADS), the algorithms (ALGORITHMS: one row each), PPO with GAE, the
-training schedules (Algorithm 1), evaluation, checkpoints, main. Run folders, checkpoint files and the checks of the
-command line's values live in runs.py.
+Sections: arguments, environments, networks (skill policy, RND pair, baseline models), intrinsic rewards (Eq. 7
+for ReST, Eq. 3 for DIAYN, Eq. 4 for DADS), the algorithms (ALGORITHMS: one row each), PPO with GAE, the training
+schedules (Algorithm 1), evaluation, checkpoints, main. Run folders, checkpoint files, value checks: runs.py.
 """
 
+import contextlib
 import copy
 import dataclasses
 import functools
@@ -47,9 +47,8 @@ from runs import (check_finite, check_init_from, check_values, fail, load_checkp
 
 
 # ----------------------------------------------------------------------------- arguments
-# Every value the paper leaves out, per environment family, in one place (docs/implementation_details.md
-# says why). Sources: CleanRL's PPO (2,048 samples, 10 epochs, 64x64 networks for MuJoCo), the authors'
-# code (alpha 10, 80 RND steps), and our measurements (everything marked "ours").
+# Every value the paper leaves out, per environment family, in one place (docs/implementation_details.md says why).
+# Sources: CleanRL's PPO (64x64 networks for MuJoCo), the authors' code, our measurements (marked "ours").
 PRESETS = {
     "maze": dict(  # ours: 12 rounds of 10 skills, M = 5 (the paper's Figure 3 shows M = 2, the authors' code 20)
         total_timesteps=2_000_000, epochs_per_skill=5,
@@ -66,11 +65,11 @@ PRESETS = {
     "gridworld": dict(
         total_timesteps=20_000, epochs_per_skill=4, alpha=1.0, rnd_frequency=1.0, model_steps=50,
         model_learning_rate=1e-3, num_envs=64, num_steps=2, num_minibatches=2, update_epochs=4, hidden=32,
-        # ours: near-deterministic first rollouts, as Section 3 assumes; from a near-uniform policy the 64 first
-        # rollouts visit all 4 states, every RND error is ~0 and nothing is learnt
-        actor_init_std=3.0),
+        actor_init_std=3.0),  # ours: near-deterministic first rollouts, as Section 3 assumes; from a near-uniform
+        # policy the 64 first rollouts visit all 4 states, every RND error is ~0 and nothing is learnt
 }
 MAZE_IDS, GRID_IDS = [f"{name}-v0" for name in mazes.MAZES], ["GridWorld2x2-v0"]
+POSITIONS = "exclude_current_positions_from_observation"  # the locomotion envs' switch for the robot's position
 
 
 @dataclass
@@ -103,9 +102,8 @@ class Args:
     rnd_frequency: Optional[float] = None  # scale of the RND target's input weights: high keeps it hard to distil
     rnd_target: Literal["features", "authors"] = "features"
     """features: the target sin(W s + b) -> linear, W ~ N(0, frequency^2), and a ReLU predictor (ours, detail 4);
-    authors: target and predictor both two-layer tanh MLPs with PyTorch's initialisation, as in the authors' code
-    (their whole RND: --model-hidden 512 --rnd-output-dim 5 --rnd-error mean --model-learning-rate 0.01
-    --model-steps 80)"""
+    authors: target and predictor both two-layer tanh MLPs with PyTorch's initialisation, as in the authors' code (their
+    whole RND: --model-hidden 512 --rnd-output-dim 5 --rnd-error mean --model-learning-rate 0.01 --model-steps 80)"""
     model_hidden: int = 64  # width of the learned reward models (RND predictor, DIAYN discriminator, DADS dynamics)
     model_learning_rate: Optional[float] = None  # Adam learning rate of the learned reward models
     model_steps: Optional[int] = None  # full-batch steps per fit of the reward model on the latest rollout (Eq. 5)
@@ -142,9 +140,6 @@ for name, value in PRESETS["maze"].items():  # --help: what an unset (None) per-
         ", ".join(f"{family} {preset[name]}" for family, preset in PRESETS.items()), type(value).__name__.upper())]
 
 
-POSITIONS = "exclude_current_positions_from_observation"  # the locomotion envs' switch for the robot's position
-
-
 @functools.cache
 def env_family(env_id):
     """maze, gridworld, or mujoco: any gymnasium env whose constructor takes POSITIONS (Hopper, HalfCheetah,
@@ -153,12 +148,10 @@ def env_family(env_id):
         return "maze"  # a built-in maze, or your own from a file (mazes.load_maze)
     if env_id in GRID_IDS:
         return "gridworld"
-    try:
+    with contextlib.suppress(Exception):  # not registered, or an entry point that cannot be imported here
         creator = gym.envs.registration.load_env_creator(gym.spec(env_id).entry_point)
         if POSITIONS in inspect.signature(creator).parameters:
             return "mujoco"
-    except Exception:  # not registered, or an entry point that cannot be imported here
-        pass
     fail(f"--env-id {env_id!r} is none of {', '.join(MAZE_IDS + GRID_IDS)}, a maze's .json file, or a MuJoCo "
          f"locomotion env (Hopper-v4, Ant-v5, ...: a registered env whose constructor takes {POSITIONS})")
 
@@ -229,7 +222,6 @@ class Views:
     def __init__(self, env_id, space):
         family = env_family(env_id)
         self.discrete = isinstance(space, gym.spaces.Discrete)
-        # how many leading entries of the full observation are the robot's position (x; Ant: x and y)
         self.positions = int(np.subtract(*[gym.make(env_id, **{POSITIONS: exclude}).observation_space.shape[0]
                                            for exclude in (False, True)])) if family == "mujoco" else 0
         self.size = int(space.n) if self.discrete else space.shape[0]
@@ -263,9 +255,8 @@ def mlp(inputs, hidden, outputs, activation=nn.ReLU):
 
 
 class TanhMLP(nn.Sequential):
-    """Policy and value networks: two tanh hidden layers, orthogonal initialisation (CleanRL). Its forward calls the
-    layers' functions itself: acting runs it on a few states at a time, where each nn.Module call costs about as much
-    as the layer's arithmetic (the numbers are the same)."""
+    """Policy and value networks: two tanh hidden layers, orthogonal init (CleanRL). forward calls the layers' functions
+    itself (same numbers): on the few states acting passes, each module call costs as much as the layer's arithmetic."""
 
     def __init__(self, inputs, hidden, outputs, last_std):
         super().__init__(layer_init(nn.Linear(inputs, hidden)), nn.Tanh(), layer_init(nn.Linear(hidden, hidden)),
@@ -294,8 +285,7 @@ class RunningMeanStd(nn.Module):
         self.count.fill_(total)
 
     def normalize(self, x, clip=10.0):
-        """Row-major whatever x's layout (a matrix product's sums depend on it): the same states, the same numbers;
-        rsqrt, not sqrt: code_paths."""
+        """Row-major in any layout (matmul sums depend on it): same states, same numbers; rsqrt not sqrt: code_paths."""
         return torch.clamp((x - self.mean) * torch.rsqrt(self.var + 1e-8), -clip, clip).contiguous()
 
 
@@ -308,8 +298,7 @@ class Skill(nn.Module):
         self.obs_rms, self.return_rms = RunningMeanStd(obs_dim), RunningMeanStd(())
         self.discrete = isinstance(action_space, gym.spaces.Discrete)
         out = int(action_space.n) if self.discrete else action_space.shape[0]
-        self.critic = TanhMLP(obs_dim, hidden, 1, 1.0)
-        self.actor = TanhMLP(obs_dim, hidden, out, actor_init_std)
+        self.critic, self.actor = TanhMLP(obs_dim, hidden, 1, 1.0), TanhMLP(obs_dim, hidden, out, actor_init_std)
         if not self.discrete:
             self.actor_logstd = nn.Parameter(torch.zeros(1, out))
             self.register_buffer("action_low", torch.as_tensor(action_space.low, dtype=torch.float32))
@@ -324,31 +313,22 @@ class Skill(nn.Module):
         return (out,) if self.discrete else (out, self.actor_logstd.expand_as(out))
 
 
-LOG_SQRT_2PI = 0.5 * math.log(2 * math.pi)
-
-
-def log_prob(params, action, discrete):
-    """log pi(a|s) from Skill.policy_output: a Categorical over the grid world's moves, or the diagonal Gaussian
-    (CleanRL's), written out here (torch.distributions costs more than these networks)."""
-    if discrete:
-        return Categorical(logits=params[0], validate_args=False).log_prob(action)
-    mean, logstd = params
-    return (-0.5 * ((action - mean) / logstd.exp()) ** 2 - logstd - LOG_SQRT_2PI).sum(-1)
-
-
-def log_prob_entropy(params, action, discrete):
-    """log pi(a|s) and the entropy of pi(.|s), for PPO's update (acting needs only the first)."""
+def log_prob(params, action, discrete, entropy=False):
+    """log pi(a|s) from Skill.policy_output, with `entropy` its entropy too (PPO's update): a Categorical over the grid
+    world's moves, or CleanRL's diagonal Gaussian written out (torch.distributions costs more than the networks)."""
     if discrete:
         dist = Categorical(logits=params[0], validate_args=False)
-        return dist.log_prob(action), dist.entropy()
-    return log_prob(params, action, discrete), (0.5 + LOG_SQRT_2PI + params[1]).sum(-1)
+        return (dist.log_prob(action), dist.entropy()) if entropy else dist.log_prob(action)
+    mean, logstd = params
+    log_sqrt_2pi = 0.5 * math.log(2 * math.pi)
+    log_p = (-0.5 * ((action - mean) / logstd.exp()) ** 2 - logstd - log_sqrt_2pi).sum(-1)
+    return (log_p, (0.5 + log_sqrt_2pi + logstd).sum(-1)) if entropy else log_p
 
 
 class RNDPair(nn.Module):
-    """A pair of RND networks (Section 3.2): a fixed random target f and a trained predictor f^. Our target is a
-    random-feature network s -> sin(W s + b) -> linear, W scaled by `frequency`: a smooth target (low frequency)
-    is distilled everywhere after a few updates on any data, and its error stops telling unvisited states. The
-    authors' code's pair (target "authors"): two tanh MLPs of the same shape."""
+    """A pair of RND networks (Section 3.2): a fixed random target f and a trained predictor f^. Our target is random
+    features s -> sin(W s + b) -> linear, W scaled by `frequency` (a smooth, low-frequency one is distilled everywhere
+    after a few updates on any data, and its error stops telling unvisited states); the authors' pair: two tanh MLPs."""
 
     def __init__(self, obs_dim, hidden, output_dim, frequency, error, target="features"):
         super().__init__()
@@ -382,8 +362,7 @@ class RNDPair(nn.Module):
         self.fit_inputs = None  # a new fit
 
     def loss(self, obs, next_obs, z):
-        """Eq. 5: the mean RND error over the states the skill visited, every s_{t+1} and (obs) each episode's start.
-        Through one fit these states and the normaliser stay fixed: x and f(s) are computed at its first step only."""
+        """Eq. 5: the mean RND error over the visited states (SkillRNDs.fit), x and f(s) fixed through a fit."""
         if self.fit_inputs is None or self.fit_inputs[0] is not obs:
             x = self.obs_rms.normalize(torch.cat([obs, next_obs]), clip=5.0)
             self.fit_inputs = obs, x, self.target(x)
@@ -409,13 +388,11 @@ class Discriminator(nn.Module):
 
 
 class SkillDynamics(nn.Module):
-    """DADS's learned skill dynamics q_phi(s' - s | s, z): a unit-variance Gaussian over the normalised state
-    change, its mean a function of (s, one-hot z)."""
+    """DADS's skill dynamics q_phi(s'-s | s, z): unit-variance Gaussian over normalised s'-s, mean f(s, one-hot z)."""
 
     def __init__(self, obs_dim, num_skills, hidden):
         super().__init__()
-        self.num_skills = num_skills
-        self.obs_rms, self.delta_rms = RunningMeanStd(obs_dim), RunningMeanStd(obs_dim)
+        self.num_skills, self.obs_rms, self.delta_rms = num_skills, RunningMeanStd(obs_dim), RunningMeanStd(obs_dim)
         self.net = mlp(obs_dim + num_skills, hidden, obs_dim)
 
     def log_q(self, obs, next_obs):
@@ -423,8 +400,7 @@ class SkillDynamics(nn.Module):
         x, delta = self.obs_rms.normalize(obs), self.delta_rms.normalize(next_obs - obs)
         B, N = x.shape[0], self.num_skills
         mean = self.net(torch.cat([x.repeat_interleave(N, 0), torch.eye(N, device=x.device).repeat(B, 1)], -1))
-        mean = mean.view(B, N, -1)
-        return Normal(mean, 1.0).log_prob(delta[:, None]).sum(-1)
+        return Normal(mean.view(B, N, -1), 1.0).log_prob(delta[:, None]).sum(-1)
 
     def update_statistics(self, obs, next_obs):
         self.obs_rms.update(obs)
@@ -459,8 +435,7 @@ def dads_reward(log_q, z):
 
 
 def fit_network(network, optimizer, obs, next_obs, z, steps):
-    """Fit a reward model's network (the RND predictor by Eq. 5, DIAYN's discriminator, DADS's skill dynamics) on the
-    latest on-policy samples, by `steps` full-batch Adam steps."""
+    """Fit a reward model's network (RND predictor: Eq. 5) on the latest samples by `steps` full-batch Adam steps."""
     network.update_statistics(obs, next_obs)
     for _ in range(steps):
         loss = network.loss(obs, next_obs, z)
@@ -522,9 +497,8 @@ class SkillRNDs(RewardModel):
         """Each skill's predictor on the states it visited, every s_{t+1} and the s_t no step led to (the rollout's
         and each new episode's first: the start counts as visited, as in the grid world of Section 3.2)."""
         first = torch.cat([torch.ones_like(dones[:1]), dones[:-1]]).flatten()
-        return float(np.mean([fit_network(self.networks[s], self.optimizers[s], obs[first & (z == s)],
-                                          next_obs[z == s], z[z == s], self.args.model_steps)
-                              for s in z.unique().tolist()]))
+        return float(np.mean([fit_network(self.networks[s], self.optimizers[s], obs[first & (z == s)], next_obs[z == s],
+                                          z[z == s], self.args.model_steps) for s in z.unique().tolist()]))
 
     def learning(self, skill):
         return self.networks[skill:skill + 1]
@@ -532,21 +506,18 @@ class SkillRNDs(RewardModel):
 
 class DIAYNReward(RewardModel):
     """DIAYN: one discriminator q_phi(z|s') for all skills, fitted on the whole rollout; the reward is Eq. 3."""
-    network = Discriminator
+    network, reward_of_log_q = Discriminator, staticmethod(diayn_reward)
 
     def __init__(self, args, obs_dim, device):
         super().__init__(args, [self.network(obs_dim, args.num_skills, args.model_hidden).to(device)])
 
     def reward(self, obs, next_obs, z, env_reward):
-        return diayn_reward(self.networks[0].log_q(obs, next_obs), z)
+        return self.reward_of_log_q(self.networks[0].log_q(obs, next_obs), z)
 
 
 class DADSReward(DIAYNReward):
     """DADS: one skill-dynamics model q_phi(s'-s | s, z) for all skills; the reward is Eq. 4."""
-    network = SkillDynamics
-
-    def reward(self, obs, next_obs, z, env_reward):
-        return dads_reward(self.networks[0].log_q(obs, next_obs), z)
+    network, reward_of_log_q = SkillDynamics, staticmethod(dads_reward)
 
 
 # ----------------------------------------------------------------------------- the algorithms
@@ -563,9 +534,8 @@ class Algorithm:
 
 ALGORITHMS = {
     "rest": Algorithm(SkillRNDs, shared=False, schedule="recurrent", initial_phase=True, label="ReST"),
-    # the ablation: ReST's reward with the baselines' schedule
     "rest-parallel": Algorithm(SkillRNDs, shared=False, schedule="parallel", initial_phase=True,
-                               label="ReST, parallel"),
+                               label="ReST, parallel"),  # the ablation: ReST's reward with the baselines' schedule
     "diayn": Algorithm(DIAYNReward, shared=True, schedule="parallel", initial_phase=False, label="DIAYN"),
     "diayn-i": Algorithm(DIAYNReward, shared=False, schedule="parallel", initial_phase=False, label="DIAYN-i"),
     "dads": Algorithm(DADSReward, shared=True, schedule="parallel", initial_phase=False, label="DADS"),
@@ -624,9 +594,8 @@ def act(args, skills, obs, z, generator=None, greedy=False):
         return *skills[n].policy_output(x), skills[n].critic(x).squeeze(-1)
     *params, value = per_network(args, z, outputs)
     if skills[0].discrete:
-        action = (params[0].argmax(-1) if greedy else
-                  torch.multinomial(params[0].softmax(-1).cpu(), 1, generator=generator).squeeze(-1).to(obs.device))
-        env_action = action
+        action = env_action = params[0].argmax(-1) if greedy else torch.multinomial(
+            params[0].softmax(-1).cpu(), 1, generator=generator).squeeze(-1).to(obs.device)
     else:
         mean, logstd = params
         noise = 0.0 if greedy else torch.randn(mean.shape, generator=generator).to(obs.device)
@@ -636,9 +605,8 @@ def act(args, skills, obs, z, generator=None, greedy=False):
 
 
 def values_of(args, skills, obs, z):
-    def value(n, mask):
-        return (skills[n].value(policy_input(args, pick(obs, mask), pick(z, mask))),)
-    return per_network(args, z, value)[0]
+    return per_network(args, z, lambda n, mask: (
+        skills[n].value(policy_input(args, pick(obs, mask), pick(z, mask))),))[0]
 
 
 @dataclass
@@ -696,25 +664,20 @@ def scale_rewards(args, skills, rewards, dones, z, episodes):
 
 
 def compute_gae(rewards, values, next_value, dones, gamma, gae_lambda):
-    """Generalised advantage estimation. dones[t]: the episode ended at step t (terminated or truncated); a
-    truncation's bootstrap value is already folded into rewards[t]."""
-    T = rewards.shape[0]
-    advantages, last = torch.zeros_like(rewards), torch.zeros_like(next_value)
+    """Generalised advantage estimation. dones[t]: episode ended at step t (truncation's bootstrap is in rewards[t])."""
+    T, advantages, last = rewards.shape[0], torch.zeros_like(rewards), torch.zeros_like(next_value)
     for t in reversed(range(T)):
         following = next_value if t == T - 1 else values[t + 1]
         not_done = (~dones[t]).to(rewards.dtype)
         delta = rewards[t] + gamma * following * not_done - values[t]
-        last = delta + gamma * gae_lambda * not_done * last
-        advantages[t] = last
+        advantages[t] = last = delta + gamma * gae_lambda * not_done * last
     return advantages, advantages + values
 
 
 def ppo_update(args, skill, optimizer, obs, actions, logprobs, values, advantages, returns, minibatch_size):
-    """CleanRL's PPO update on one network: clipped surrogate and value loss, normalised advantages, global
-    gradient-norm clipping. Independent skill networks each get their share of the rollout in minibatches of the
-    same size, so every algorithm takes as many steps."""
-    batch_size = obs.shape[0]
-    minibatch_size = min(minibatch_size, batch_size)
+    """CleanRL's PPO update of one network. Independent skill networks each get their share of the rollout in
+    minibatches of the same size, so every algorithm takes as many steps."""
+    batch_size, minibatch_size = obs.shape[0], min(minibatch_size, obs.shape[0])
     x = skill.obs_rms.normalize(obs)  # the normaliser stays fixed during the update
     params, clipfracs = [p for p in skill.parameters() if p.requires_grad], []
     for _ in range(args.update_epochs):
@@ -723,7 +686,7 @@ def ppo_update(args, skill, optimizer, obs, actions, logprobs, values, advantage
         for start in range(0, batch_size - minibatch_size + 1, minibatch_size):
             mb_x, mb_actions, mb_logprobs, mb_adv, mb_values, mb_returns = (
                 t[start:start + minibatch_size] for t in shuffled)
-            newlogprob, entropy = log_prob_entropy(skill.policy_output(mb_x), mb_actions, skill.discrete)
+            newlogprob, entropy = log_prob(skill.policy_output(mb_x), mb_actions, skill.discrete, entropy=True)
             logratio = newlogprob - mb_logprobs
             ratio = logratio.exp()
             with torch.no_grad():
@@ -755,8 +718,7 @@ def ppo_iteration(args, skills, optimizers, rollout, obs, next_obs, rewards, las
     them; last_obs, last_z: the envs' state after the rollout. Returns the update's statistics."""
     T, E = rewards.shape
     z, dones = rollout.z.flatten(), rollout.terminated | rollout.truncated
-    # a truncation (time limit) bootstraps from the value of the real final observation
-    bootstrap = (rollout.truncated & ~rollout.terminated).flatten()
+    bootstrap = (rollout.truncated & ~rollout.terminated).flatten()  # time limits bootstrap from V(real final obs)
     final_values = torch.zeros(T * E, device=rewards.device)
     with torch.no_grad():
         if bootstrap.any():
@@ -764,9 +726,8 @@ def ppo_iteration(args, skills, optimizers, rollout, obs, next_obs, rewards, las
         last_value = values_of(args, skills, last_obs, last_z)
     advantages, returns = compute_gae(rewards + args.gamma * final_values.view(T, E), rollout.values, last_value,
                                       dones, args.gamma, args.gae_lambda)
-    per_skill = []
-    samples = (rollout.actions.flatten(0, 1), rollout.logprobs.flatten(), rollout.values.flatten(),
-               advantages.flatten(), returns.flatten())
+    per_skill, samples = [], (rollout.actions.flatten(0, 1), rollout.logprobs.flatten(), rollout.values.flatten(),
+                              advantages.flatten(), returns.flatten())
     for n, mask in groups(args, z):
         if args.anneal_lr:
             optimizers[n].param_groups[0]["lr"] = (1.0 - global_step / args.total_timesteps) * args.learning_rate
@@ -842,11 +803,10 @@ def new_training_state(args, views, action_space, device):
     skill = Skill(views.policy_dim + (args.num_skills if shared else 0), action_space, args.hidden,
                   args.actor_init_std).to(device)
     skills = [skill] if shared else [copy.deepcopy(skill) for _ in range(args.num_skills)]
-    return Training(
-        skills=skills, reward_model=algorithm(args).reward_model(args, views.model_dim, device),
-        skill_optimizers=[torch.optim.Adam(s.parameters(), lr=args.learning_rate, eps=1e-5, fused=True)
-                          for s in skills],  # fused: one kernel per step instead of one per tensor
-        visitation=np.zeros((args.num_skills, VISITATION_BINS, VISITATION_BINS), np.int64), device=device)
+    return Training(skills=skills, reward_model=algorithm(args).reward_model(args, views.model_dim, device),
+                    skill_optimizers=[torch.optim.Adam(s.parameters(), lr=args.learning_rate, eps=1e-5, fused=True)
+                                      for s in skills],  # fused: one kernel per step instead of one per tensor
+                    visitation=np.zeros((args.num_skills, VISITATION_BINS, VISITATION_BINS), np.int64), device=device)
 
 
 def record_visitation(args, training, positions, z):
@@ -895,6 +855,7 @@ def train(args, training, envs, views, run_dir, writer):
             if training.global_step + batch > args.total_timesteps:
                 break  # the budget ends inside this round
             skill = i if algorithm(args).schedule == "recurrent" else None  # parallel: every skill, each its own z
+            what = f"skill {i}" if skill is not None else f"block {i}"
             episodes = start_block(args, training, envs, views, round * N + i, skill)
             trained = (training.skills + training.reward_model.networks if skill is None  # those that learn here
                        else [training.skills[i], *training.reward_model.learning(i)])
@@ -902,27 +863,20 @@ def train(args, training, envs, views, run_dir, writer):
                 if training.global_step + batch > args.total_timesteps:
                     break
                 stats = train_iteration(args, training, envs, views, episodes, writer)
-                check_finite(stats, trained, f"round {round}, {'skill' if skill is not None else 'block'} {i}", run_dir)
-            result = end_of_block(args, training, views, round, i, stats, started, run_dir, writer) or result
+                check_finite(stats, trained, f"round {round}, {what}", run_dir)
+            training.elapsed = time.time() - started  # the block is done: progress, evaluation, checkpoint
+            sps = int(training.global_step / max(training.elapsed, 1e-9))
+            print(f"round {round} {what} steps {training.global_step} SPS {sps} reward {stats['intrinsic_reward']:.3f}"
+                  + (f" return {stats['episodic_return']:.1f}"
+                     if isinstance(training.reward_model, EnvironmentReward) else "")
+                  + f" left {(args.total_timesteps - training.global_step) / max(sps, 1):.0f}s", flush=True)
+            writer.add_scalar("charts/SPS", sps, training.global_step)
+            training.round, training.skill = (round + 1, 0) if i == N - 1 else (round, i + 1)
+            if training.skill == 0 and training.round % args.eval_every_rounds == 0:  # a round's end
+                result = evaluate(args, training, views, run_dir, writer)
+            save_checkpoint(args, training, run_dir)  # after evaluating: a run killed while evaluating does it again
     if result is None or result["env_steps"] != training.global_step:
         result = evaluate(args, training, views, run_dir, writer)
-    return result
-
-
-def end_of_block(args, training, views, round, i, stats, started, run_dir, writer):
-    """After skill i's M iterations: print progress, evaluate at the end of a round, checkpoint."""
-    training.elapsed = time.time() - started
-    sps = int(training.global_step / max(training.elapsed, 1e-9))
-    what = f"skill {i}" if algorithm(args).schedule == "recurrent" else f"block {i}"
-    print(f"round {round} {what} steps {training.global_step} SPS {sps} reward {stats['intrinsic_reward']:.3f}"
-          + (f" return {stats['episodic_return']:.1f}" if isinstance(training.reward_model, EnvironmentReward) else "")
-          + f" left {(args.total_timesteps - training.global_step) / max(sps, 1):.0f}s", flush=True)
-    writer.add_scalar("charts/SPS", sps, training.global_step)
-    training.round, training.skill = (round + 1, 0) if i == args.num_skills - 1 else (round, i + 1)
-    result = None  # evaluated before the checkpoint: a run killed while evaluating does it again on resume
-    if training.skill == 0 and training.round % args.eval_every_rounds == 0:
-        result = evaluate(args, training, views, run_dir, writer)
-    save_checkpoint(args, training, run_dir)
     return result
 
 
@@ -937,9 +891,8 @@ def rollout_skills(args, training, views, rollouts, generator, greedy=False):
         paths, totals = [[o] for o in obs], np.zeros(rollouts)
         alive, z = np.ones(rollouts, bool), torch.full((rollouts,), i, device=device)
         while alive.any():
-            env_action = act(args, training.skills, torch.as_tensor(obs[:, views.policy], device=device), z,
-                             generator, greedy)[3]
-            raw, reward, terminated, truncated, info = envs.step(env_action)
+            raw, reward, terminated, truncated, info = envs.step(act(
+                args, training.skills, torch.as_tensor(obs[:, views.policy], device=device), z, generator, greedy)[3])
             obs = views.encode(raw)
             real = views.real_next(obs, info)
             for k in np.flatnonzero(alive):
@@ -953,17 +906,14 @@ def rollout_skills(args, training, views, rollouts, generator, greedy=False):
 
 
 def evaluate(args, training, views, run_dir, writer=None, overrides=None):
-    """The paper's metrics, `eval_repeats` times: state coverage from 1 rollout per skill and mutual information
-    from `eval_rollouts` per skill, over a bins x bins grid, actions drawn by a generator seeded from --seed.
-    Writes eval.json (with `overrides`: --eval's settings that differ from the run's) and the figure."""
+    """The paper's metrics, `eval_repeats` times (SC from 1 rollout per skill, MI from `eval_rollouts`, on a bins x bins
+    grid), actions from a generator seeded by --seed; writes eval.json (overrides: what --eval changed), the figure."""
     generator = torch.Generator().manual_seed(seed_of(args, "evaluation actions"))
-    family = env_family(args.env_id)
-    row = algorithm(args)
+    family, row = env_family(args.env_id), algorithm(args)
     result = dict(algo=args.algo, skill_nets="shared" if row.shared else "independent", schedule=row.schedule,
                   round=training.round, env_steps=training.global_step)
     if family == "gridworld":
-        trajectories, _ = rollout_skills(args, training, views, 1, generator, greedy=True)
-        paths = [t[0].argmax(-1).tolist() for t in trajectories]
+        paths = [t[0].argmax(-1).tolist() for t in rollout_skills(args, training, views, 1, generator, greedy=True)[0]]
         result.update(greedy_paths=paths, state_coverage=len({s for p in paths for s in p}) / views.size)
     elif family == "maze":
         maze = maze_of(args)
@@ -993,10 +943,9 @@ def evaluate(args, training, views, run_dir, writer=None, overrides=None):
     if overrides:
         result["evaluation_overrides"] = overrides
     write_evaluation(run_dir, result, history=writer is not None)  # training's evaluations: eval_history.jsonl too
-    if writer is not None:
-        for key in ("state_coverage", "mutual_information", "x_coverage", "xy_coverage"):
-            if key in result:
-                writer.add_scalar(f"eval/{key}", result[key], training.global_step)
+    for key in ("state_coverage", "mutual_information", "x_coverage", "xy_coverage"):
+        if writer is not None and key in result:
+            writer.add_scalar(f"eval/{key}", result[key], training.global_step)
     print("eval", json.dumps({k: v for k, v in result.items() if not isinstance(v, list)}), flush=True)
     return result
 

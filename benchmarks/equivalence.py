@@ -13,9 +13,14 @@ its tensors relative to that tensor's largest magnitude, and whether the final e
 that only reorganises the code gives exactly 0 everywhere; one that changes rounding gives float32-sized numbers
 that grow over longer runs. With --record, where every family gives exactly 0, the result is appended to
 benchmarks/equivalent.json as a link between the two versions' training code ids (runs.training_code): the studies
-then reuse the other version's recorded runs as this version's own.
+then reuse the other version's recorded runs as this version's own. A study whose runs also execute files of its own
+(runner.Job's `code`: studies/downstream.py's jobs) records ids that include those files' blobs; for each such set of
+files (study_files) whose blobs are the same in both trees, --record also links the two versions' ids with those
+files, so that the study's recorded runs are reused too.
 """
 
+import ast
+import glob
 import json
 import os
 import shlex
@@ -61,12 +66,42 @@ class Options:
 METRICS = ("state_coverage", "mutual_information", "final_x", "x_coverage", "greedy_paths", "env_steps")
 
 
-def training_code(tree):
-    """The training code id of a tree of the project, computed by that tree's own runs.training_code (so with its
-    own list of training modules); None for a tree from before the ids."""
-    ran = subprocess.run([sys.executable, "-c", "import runs; print(runs.training_code())"], cwd=tree,
-                         capture_output=True, text=True)
+def training_code(tree, extra=()):
+    """The training code id of a tree of the project (with a study's own files `extra`, as runs.training_code takes
+    them), computed by that tree's own runs.training_code (so with its own list of training modules); None for a tree
+    from before the ids (or before `extra`)."""
+    call = f"runs.training_code(extra={tuple(extra)!r})" if extra else "runs.training_code()"
+    ran = subprocess.run([sys.executable, "-c", f"import runs; print({call})"], cwd=tree, capture_output=True,
+                         text=True)
     return ran.stdout.strip() if ran.returncode == 0 else None
+
+
+def study_files(tree=ROOT):
+    """Every set of a study's own files that joins its runs' training code ids: the literal `code=(...)` of each
+    runner.Job(...) call in the tree's studies/ (studies/downstream.py's jobs: ("studies/downstream.py",))."""
+    found = set()
+    for path in sorted(glob.glob(os.path.join(tree, "studies", "**", "*.py"), recursive=True)):
+        with open(path) as f:
+            for node in ast.walk(ast.parse(f.read())):
+                if isinstance(node, ast.Call) and getattr(node.func, "attr", getattr(node.func, "id", None)) == "Job":
+                    found.update(tuple(ast.literal_eval(k.value)) for k in node.keywords
+                                 if k.arg == "code" and isinstance(k.value, (ast.Tuple, ast.List)))
+    return sorted(found)
+
+
+def links(this, baseline, codes, command, output):
+    """What --record appends: the link from the baseline tree's training code id to this tree's (codes: this id,
+    the baseline's), then, for each set of a study's own files (study_files) whose blobs are the same in both trees,
+    the link between the two trees' ids with those files (the same training code and the same study code: the same
+    runs). Each link keeps the check's command and output."""
+    made = [{"from": codes[1], "to": codes[0], "command": command, "output": output}]
+    for extra in study_files(this):
+        paths = [(os.path.join(this, name), os.path.join(baseline, name)) for name in extra]
+        same = all(os.path.isfile(a) and os.path.isfile(b) and runs.git_blob(a) == runs.git_blob(b) for a, b in paths)
+        ids = training_code(this, extra), training_code(baseline, extra)
+        if same and None not in ids:
+            made.append({"from": ids[1], "to": ids[0], "extra": list(extra), "command": command, "output": output})
+    return made
 
 
 def train(folder, flags, work):
@@ -122,20 +157,22 @@ def main(options):
                          f"{'identical' if this_eval == baseline_eval else 'differs'}: {json.dumps(this_eval)[:200]}")
             lines.append(f"  largest relative difference {max((d for d, _ in rows), default=float('nan')):.3g}")
             print("\n".join(lines[-len(rows) - 3:]), flush=True)
-    lines.append("every family exactly equal" if exact else "NOT equal")
-    print(lines[-1])
-    if options.record and exact and None in codes:
-        print(f"not recorded: {options.baseline}'s tree has no training code id (runs.training_code), so no recorded "
-              "run can name it")
-    elif options.record and exact:
-        record = json.load(open(RECORD)) if os.path.exists(RECORD) else {"equivalent": []}
-        record["equivalent"].append({"from": codes[1], "to": codes[0],
-                                     "command": shlex.join(["python", "benchmarks/equivalence.py", *sys.argv[1:]]),
-                                     "output": "\n".join(lines)})
-        with open(RECORD, "w") as f:
-            json.dump(record, f, indent=1)
-            f.write("\n")
-        print(f"recorded in {os.path.relpath(RECORD, ROOT)}")
+        lines.append("every family exactly equal" if exact else "NOT equal")
+        print(lines[-1])
+        if options.record and exact and None in codes:
+            print(f"not recorded: {options.baseline}'s tree has no training code id (runs.training_code), so no "
+                  "recorded run can name it")
+        elif options.record and exact:  # while the baseline's tree is there: links compares its study files
+            made = links(ROOT, tree, codes, shlex.join(["python", "benchmarks/equivalence.py", *sys.argv[1:]]),
+                         "\n".join(lines))
+            record = json.load(open(RECORD)) if os.path.exists(RECORD) else {"equivalent": []}
+            record["equivalent"] += made
+            with open(RECORD, "w") as f:
+                json.dump(record, f, indent=1)
+                f.write("\n")
+            print(f"recorded in {os.path.relpath(RECORD, ROOT)}: " + ", ".join(
+                f"{link['from'][:8]} -> {link['to'][:8]}" + "".join(f" with {name}" for name in link.get("extra", []))
+                for link in made))
     return exact
 
 

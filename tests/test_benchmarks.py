@@ -1,9 +1,12 @@
 """Smoke tests of the speed benchmarks against another version of rest.py: with tiny budgets, train_sps.py and
 mujoco_sps.py time this rest.py against HEAD's (its own tree from git) in alternating processes and print the ratio;
-maze_step.py prints its ratio too. No speed is asserted: the machine's load decides those."""
+maze_step.py prints its ratio too. No speed is asserted: the machine's load decides those. And what equivalence.py
+records: the docs' table of its links, and the links it appends."""
 
+import json
 import os
 import re
+import shutil
 import subprocess
 import sys
 
@@ -66,19 +69,83 @@ def test_maze_step_prints_the_batched_envs_ratio_to_sync_vector_env():
 
 
 def test_the_docs_table_of_equivalence_links_is_benchmarks_equivalent_json():
-    """docs/speed.md lists every recorded equivalence link, and each record's output ends exactly equal on the nine
-    families the page names."""
-    import json
+    """docs/speed.md lists every recorded equivalence link (one with a study's own files in its ids names them), and
+    each record's output ends exactly equal on the nine families the page names."""
     with open(os.path.join(ROOT, "benchmarks", "equivalent.json")) as f:
         links = json.load(f)["equivalent"]
     with open(os.path.join(ROOT, "docs", "speed.md")) as f:
         text = f.read()
     rows = text[text.index("| link | what the newer code changed |"):].splitlines()[2:]
-    shown = [row.split(" | ")[0].strip("| ") for row in rows[:next(i for i, row in enumerate(rows) if not row)]]
-    assert shown == [f"{link['from'][:8]} -> {link['to'][:8]}" for link in links]
+    rows = rows[:next(i for i, row in enumerate(rows) if not row)]
+    assert [row.split(" | ")[0].strip("| ") for row in rows] == [f"{link['from'][:8]} -> {link['to'][:8]}"
+                                                                 for link in links]
+    for row, link in zip(rows, links):
+        assert all(f"`{name}`" in row for name in link.get("extra", [])), row
     for link in links:
         assert link["output"].rstrip().endswith("every family exactly equal")
         assert link["output"].count("largest relative difference 0\n") == 9
+
+
+def equivalence_module(monkeypatch):
+    monkeypatch.syspath_prepend(BENCHMARKS)
+    import equivalence
+    return equivalence
+
+
+def test_record_links_the_ids_with_a_study_s_own_files_where_both_trees_hold_the_same_files(tmp_path, monkeypatch):
+    """A recorded equivalence also links the two trees' ids with the downstream study's own file
+    (studies/downstream.py, which its runs' ids include), so that its recorded runs are this code's own; where that
+    file differs between the trees, only the plain ids are linked."""
+    equivalence, downstream = equivalence_module(monkeypatch), ("studies/downstream.py",)
+    import runs
+    assert downstream in equivalence.study_files()  # read from the studies' runner.Job(..., code=...) calls
+    assert equivalence.training_code(ROOT, downstream) == runs.training_code(extra=downstream)  # the tree's own runs.py
+    trees = {side: tmp_path / side for side in ("this", "baseline")}
+    for tree in trees.values():
+        for name in (*runs.TRAINING_CODE, *downstream):
+            (tree / name).parent.mkdir(parents=True, exist_ok=True)
+            shutil.copyfile(os.path.join(ROOT, name), tree / name)
+    with open(trees["this"] / "rest.py", "a") as f:
+        f.write("# a change that trains the same networks\n")
+    monkeypatch.setattr(equivalence, "training_code", lambda tree, extra=(): runs.training_code(str(tree), extra))
+    ids = {side: (runs.training_code(str(tree)), runs.training_code(str(tree), downstream))
+           for side, tree in trees.items()}
+    assert len({code for pair in ids.values() for code in pair}) == 4
+
+    def links():
+        return equivalence.links(str(trees["this"]), str(trees["baseline"]), (ids["this"][0], ids["baseline"][0]),
+                                 "command", "output")
+    assert links() == [{"from": ids["baseline"][0], "to": ids["this"][0], "command": "command", "output": "output"},
+                       {"from": ids["baseline"][1], "to": ids["this"][1], "extra": list(downstream),
+                        "command": "command", "output": "output"}]
+    with open(trees["this"] / downstream[0], "a") as f:
+        f.write("# another goal task\n")
+    assert links() == [{"from": ids["baseline"][0], "to": ids["this"][0], "command": "command", "output": "output"}]
+
+
+def test_record_appends_every_link_while_the_baseline_tree_is_there(tmp_path, monkeypatch, capsys):
+    """--record appends each link `links` makes (the plain ids, then the study files' ones) to the record, computed
+    while the baseline's tree still exists; the families' training is stubbed: every network equal."""
+    equivalence = equivalence_module(monkeypatch)
+    record = tmp_path / "equivalent.json"
+    record.write_text(json.dumps({"equivalent": [{"from": "a", "to": "b"}]}))
+    monkeypatch.setattr(equivalence, "RECORD", str(record))
+    monkeypatch.setattr(equivalence, "training_code", lambda tree, extra=(): "id of " + os.path.basename(tree))
+    networks = [{"weight": equivalence.torch.ones(2)}]
+    monkeypatch.setattr(equivalence, "train", lambda folder, flags, work: (networks, {"env_steps": 1}))
+    made = [{"from": "c", "to": "d"}, {"from": "e", "to": "f", "extra": ["studies/downstream.py"]}]
+
+    def links(this, baseline, codes, command, output):
+        assert this == equivalence.ROOT and os.path.isfile(os.path.join(baseline, "rest.py"))
+        assert codes == ("id of " + os.path.basename(equivalence.ROOT), "id of baseline")
+        assert command.startswith("python benchmarks/equivalence.py") and output.endswith("every family exactly equal")
+        return made
+
+    monkeypatch.setattr(equivalence, "links", links)
+    monkeypatch.setattr(sys, "argv", ["equivalence.py", "--baseline", "HEAD", "--record", "--flags=--algo rest"])
+    assert equivalence.main(equivalence.Options(baseline="HEAD", flags=["--algo rest"], record=True))
+    assert json.loads(record.read_text())["equivalent"] == [{"from": "a", "to": "b"}, *made]
+    assert "c -> d, e -> f with studies/downstream.py" in capsys.readouterr().out
 
 
 @pytest.mark.parametrize("command", [["maze_step.py", "--num-envs", "0"], ["maze_step.py", "--repeats", "0"],

@@ -599,7 +599,7 @@ def test_act_gives_every_env_its_own_skill_s_action_log_prob_and_value(env_id, a
 
 def reference_log_prob(skill, obs, actions):
     """log pi(a|s) from torch.distributions directly (Categorical, or Normal summed over action dims), the
-    reference for rest.py's log_prob_entropy."""
+    reference for rest.py's log_prob."""
     out = skill.actor(skill.obs_rms.normalize(obs))
     if skill.discrete:
         return torch.distributions.Categorical(logits=out).log_prob(actions)
@@ -626,7 +626,7 @@ def test_log_prob_entropy_is_torch_distributions_log_prob_and_entropy(env_id):
         else:
             reference, actions = torch.distributions.Normal(out, skill.actor_logstd.exp()), torch.randn(50, out.shape[1])
             want = reference.log_prob(actions).sum(-1), reference.entropy().sum(-1)
-        got = rest.log_prob_entropy(skill.policy_output(x), actions, skill.discrete)
+        got = rest.log_prob(skill.policy_output(x), actions, skill.discrete, entropy=True)  # what ppo_update computes
         acting = rest.log_prob(skill.policy_output(x), actions, skill.discrete)  # what act() computes
     for g, w in zip(got, want):
         assert torch.allclose(g, w.expand_as(g), atol=1e-5)
