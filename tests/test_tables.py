@@ -362,7 +362,7 @@ def test_the_docs_table_of_what_re_making_changed_is_the_files_it_compares():
                   for algo, label in (("rest", "ReST"), ("diayn", "DIAYN"), ("diayn-i", "DIAYN-i"))}
         shown = ", ".join(f"{label} {ratio}" for label, ratio in ratios.items())
         assert rows["skills_sps.json"][column].endswith(shown)
-    assert shipped("skills_sps.json")["training_code"].startswith("7a274af6")
+    assert runner.trained_by_this_code(shipped("skills_sps.json")["training_code"])
     def means(row, tables, metric, labels):
         """The row's after and before cells end with each algorithm's means over seeds of `metric`, one per table of
         tables(commit), written as the docs write them: "ReST 0.55 / 0.65, DIAYN ..."."""
