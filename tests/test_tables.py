@@ -382,6 +382,20 @@ def test_the_docs_table_of_what_re_making_changed_is_the_files_it_compares():
     assert all(runner.trained_by_this_code(code, ("studies/downstream.py",))
                for name in downstream for code in shipped(name)["training_code_versions"])
 
+    grid_mazes = ("DoorMaze", "9RoomMaze")
+    for column, commit in ((1, None), (0, "29c7389")):
+        study = shipped("sensitivity.json", commit)
+        claim, cell = study["claim"], rows["sensitivity.json"][column]
+        counts = " / ".join(f"{round(claim[m]['share_above_upper'] * claim[m]['rest_cells'])} of "
+                            f"{claim[m]['rest_cells']}" for m in grid_mazes)
+        assert counts in cell, (commit, counts)
+        best = [claim[m]["diayn_best"]["state_coverage"] for m in grid_mazes]
+        shown = [f"{b['mean']:.2f} [{b['ci95'][0]:.2f}, {b['ci95'][1]:.2f}]" for b in best]
+        assert cell.index(shown[0]) < cell.index(shown[1]), (commit, shown)
+        rest_best = [max(c["state_coverage"]["mean"] for c in study["cells"][m]["rest"]) for m in grid_mazes]
+        assert f"ReST's best {rest_best[0]:.2f} / {rest_best[1]:.2f}" in cell, (commit, rest_best)
+    assert all(runner.trained_by_this_code(code) for code in shipped("sensitivity.json")["training_code_versions"])
+
 
 @pytest.mark.parametrize("study, content, named", [
     ("navigation", "[1]", "is not a results file (not a JSON object)"),
