@@ -223,6 +223,28 @@ def test_the_docs_sensitivity_tables_are_the_shipped_results_file_s():
     assert sum(part.startswith("|") for part in parts) == 4  # 2 mazes x 2 grids
 
 
+def test_the_sensitivity_default_cells_are_the_navigation_study_s_runs_bit_for_bit():
+    """What docs/results.md says of the grids' default cells: each run at rest.py's maze defaults has exactly the SC
+    and MI repeats of the navigation study's run of its maze, algorithm and seed (the same command on the same
+    training code, trained twice)."""
+    with open(os.path.join(ROOT, "results", "sensitivity.json")) as f:
+        grid = json.load(f)
+    with open(os.path.join(ROOT, "results", "navigation.json")) as f:
+        study = {(r["maze"], r["algo"], r["seed"]): r for r in json.load(f)["runs"]
+                 if r["total_timesteps"] == grid["total_timesteps"] and not r.get("rest_args")}
+    defaults = [r for r in grid["runs"] if all(r[grid["grids"][r["algo"]][axis]] ==
+                                               sensitivity.rest.PRESETS["maze"][grid["grids"][r["algo"]][axis]]
+                                               for axis in ("rows", "columns"))]
+    assert len(defaults) == 2 * 2 * len(grid["seeds"])  # 2 mazes x 2 algorithms x the seeds
+    for run in defaults:
+        twin = study[run["maze"], run["algo"], run["seed"]]
+        for metric in ("state_coverage_repeats", "mutual_information_repeats"):
+            assert run[metric] == twin[metric], (run["run_dir"], metric)
+    with open(os.path.join(ROOT, "docs", "results.md")) as f:
+        docs = " ".join(f.read().split())
+    assert "their per-seed SC and MI equal `results/navigation.json`'s seeds 1-3 exactly" in docs
+
+
 def test_the_docs_10m_tables_are_the_shipped_results_files():
     """docs/results.md's 5x budget tables are what `python studies/tables.py navigation --file
     results/navigation_10M.json --against results/navigation.json` (and `--improvement`) prints, row for row."""
