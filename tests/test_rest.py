@@ -214,12 +214,8 @@ def test_same_seed_gives_the_same_eval_json(tmp_path):
     assert read_eval(other) != read_eval(first)
 
 
-def test_killed_run_resumes_to_the_same_metrics(tmp_path, monkeypatch):
-    """A killed run loses at most the work since its last checkpoint: --resume ends where the uninterrupted run ends."""
-    whole = small_args(tmp_path, run_name="whole")
-    expected = rest.main(whole)
-
-    killed = small_args(tmp_path, run_name="killed")
+def killed_after_four_checkpoints(args, monkeypatch):
+    """rest.main(args) stopped by a KeyboardInterrupt just after its fourth checkpoint is written, as a killed run."""
     original_save, saves = rest.save_checkpoint, []
 
     def save_then_die(*a, **k):
@@ -230,8 +226,18 @@ def test_killed_run_resumes_to_the_same_metrics(tmp_path, monkeypatch):
 
     monkeypatch.setattr(rest, "save_checkpoint", save_then_die)
     with pytest.raises(KeyboardInterrupt):
-        rest.main(killed)
+        rest.main(args)
     monkeypatch.setattr(rest, "save_checkpoint", original_save)
+    assert len(saves) == 4
+
+
+def test_killed_run_resumes_to_the_same_metrics(tmp_path, monkeypatch):
+    """A killed run loses at most the work since its last checkpoint: --resume ends where the uninterrupted run ends."""
+    whole = small_args(tmp_path, run_name="whole")
+    expected = rest.main(whole)
+
+    killed = small_args(tmp_path, run_name="killed")
+    killed_after_four_checkpoints(killed, monkeypatch)
     resumed = rest.main(rest.Args(resume=run_dir(killed)))
     assert resumed == expected
     assert read_history(killed) == read_history(whole)
@@ -734,19 +740,8 @@ def test_a_rest_run_with_the_authors_rnd_trains_resumes_and_evaluates_alike(tmp_
     flags = dict(rnd_target="authors", model_hidden=32, rnd_output_dim=5, rnd_error="mean")
     whole = small_args(tmp_path, run_name="whole", **flags)
     expected = rest.main(whole)
-    original_save, saves = rest.save_checkpoint, []
-
-    def save_then_die(*a, **k):
-        original_save(*a, **k)
-        saves.append(1)
-        if len(saves) == 4:
-            raise KeyboardInterrupt
-
-    monkeypatch.setattr(rest, "save_checkpoint", save_then_die)
     killed = small_args(tmp_path, run_name="killed", **flags)
-    with pytest.raises(KeyboardInterrupt):
-        rest.main(killed)
-    monkeypatch.setattr(rest, "save_checkpoint", original_save)
+    killed_after_four_checkpoints(killed, monkeypatch)
     assert rest.main(rest.Args(resume=run_dir(killed))) == expected
     assert rest.main(rest.Args(eval=run_dir(whole)))["state_coverage_repeats"] == expected["state_coverage_repeats"]
     args, training, _ = rest.load_run(run_dir(whole))
