@@ -20,6 +20,7 @@ Runs go to runs/navigation/<maze>/<algo>/<seed>; in ./results:
 
 import json
 import os
+import re
 import sys
 import time
 from dataclasses import dataclass
@@ -440,6 +441,9 @@ def exploration_degradation(seeds, path, name="navigation", kept=None):
 # ----------------------------------------------------------------------------- main
 def main(args):
     start = time.time()
+    if not re.fullmatch(r"[A-Za-z0-9][A-Za-z0-9._-]*", args.name):  # a file and a folder name, never a path
+        runner.refuse(f"navigation.py: error: --name {args.name!r} must be a plain name (letters, digits, '.', '_', "
+                      "'-'), for results/<name>.json and runs/<name>/")
     try:
         loaded = [(path, mazes.load_maze(path)) for path in args.maze_files]
     except ValueError as error:

@@ -68,7 +68,8 @@ def means(report, path=()):
     """Every mean over seeds in a report (its summaries: a dict with `mean` and `ci95`), by its path of keys; not of
     the entries (`runs`) or the curves against env steps."""
     if isinstance(report, dict) and "mean" in report and "ci95" in report:
-        return {path: report["mean"]}
+        number = isinstance(report["mean"], (int, float)) and not isinstance(report["mean"], bool)
+        return {path: report["mean"]} if number else {}
     children = report.items() if isinstance(report, dict) else enumerate(report) if isinstance(report, list) else ()
     return {found: mean for key, child in children if key not in ("runs", "curves")
             for found, mean in means(child, (*path, key)).items()}
@@ -86,7 +87,12 @@ def main(args):
     if args.study == "changes":
         if not (args.file and args.against):
             runner.refuse("tables.py: error: changes needs --file (the new results file) and --against (the older one)")
-        print(changes(read(args.file, "--file"), read(args.against, "--against")))
+        report, older = read(args.file, "--file"), read(args.against, "--against")
+        try:
+            print(changes(report, older))
+        except RecursionError:  # JSON nested deeper than any results file
+            runner.refuse(f"tables.py: error: {args.file!r} or {args.against!r} is not a results file (nested too "
+                          "deeply)")
         return
     path = args.file or f"results/{args.study}.json"
     report = read(path, "--file")

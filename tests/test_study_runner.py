@@ -253,10 +253,16 @@ def test_an_edited_rest_py_is_not_served_the_numbers_of_the_rest_py_that_recorde
     ("navigation", ["--rest-args=\"unclosed"], "No closing quotation"),
     ("navigation", ["--seeds"], "--seeds needs at least one value"),
     ("navigation", ["--workers", "two"], "--workers"),
+    ("navigation", ["--mazes", "DoorMaze", "--algos", "rest", "--seeds", "1", "--rest-args=--resume runs/x"],
+     "--resume in --rest-args"),
+    ("navigation", ["--mazes", "DoorMaze", "--algos", "rest", "--seeds", "1", "--rest-args=--runs-dir elsewhere"],
+     "--runs-dir or --run-name in --rest-args"),
+    ("navigation", ["--name", "../victim"], "--name '../victim' must be a plain name"),
     ("sensitivity", ["--alpha"], "--alpha needs at least one value"),
     ("locomotion", ["--env-ids", "Hopper-v4", "--seeds", "-1"], "--seed must be in"),
 ], ids=["no workers", "a seed twice", "an algorithm twice", "a study's own flag", "a bad rest.py value",
-        "a negative seed", "bad quoting", "no seeds", "not a number", "an empty grid", "locomotion's seed"])
+        "a negative seed", "bad quoting", "no seeds", "not a number", "resume", "another runs folder", "a path as name",
+        "an empty grid", "locomotion's seed"])
 def test_a_study_whose_runs_cannot_be_right_is_refused_in_one_line_before_anything_starts(tmp_path, script, argv,
                                                                                           named):
     """Bad input gets one line naming it and exit status 2, checked before any run starts: nothing is trained and
@@ -264,6 +270,19 @@ def test_a_study_whose_runs_cannot_be_right_is_refused_in_one_line_before_anythi
     done = subprocess.run([sys.executable, str(ROOT / "studies" / f"{script}.py"), *argv], cwd=tmp_path,
                           capture_output=True, text=True, timeout=120)
     assert named in refused_cli(done) and f"{script}.py: error:" in done.stderr
+    assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize("folder", ["../victim/DoorMaze/rest/1", "/tmp/victim/1", "runs/../../victim/1", "runs"])
+def test_a_job_whose_run_folder_is_not_inside_runs_is_refused_and_nothing_is_emptied(tmp_path, monkeypatch, capsys,
+                                                                                       folder):
+    """The runner empties a run's folder before the run starts afresh, so it refuses, before any, a job whose folder
+    is not a folder inside runs/ (a path that a study's name or flags made to lead elsewhere)."""
+    monkeypatch.chdir(tmp_path)
+    job = navigation.job("DoorMaze", "rest", 1, tiny())
+    job.run_dir = folder
+    line = refused(capsys, runner.check, navigation.study(tiny()), [job], tiny())
+    assert line == f"navigation.py: error: DoorMaze rest seed 1's run folder {folder!r} is not inside runs/"
     assert list(tmp_path.iterdir()) == []
 
 

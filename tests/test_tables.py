@@ -8,7 +8,7 @@ import sys
 
 import pytest
 
-from cli import refused_cli
+from cli import refused, refused_cli
 from studies import halfcheetah, locomotion, navigation, sensitivity, tables
 from studies.plumbing import runner
 
@@ -434,3 +434,17 @@ def test_a_file_that_is_not_the_study_s_results_file_is_refused_in_one_line(tmp_
     done = subprocess.run([sys.executable, os.path.join(ROOT, "studies", "tables.py"), study, "--file", str(path)],
                           capture_output=True, text=True, timeout=60)
     assert named in refused_cli(done)
+
+
+def test_changes_skips_a_mean_that_is_no_number_and_refuses_a_file_nested_too_deeply(tmp_path, capsys):
+    """`tables.py changes` of files that are not results files: a "mean" that is not a number is no mean over seeds
+    (no row, no traceback); JSON nested deeper than Python's recursion is refused in one line."""
+    odd = tmp_path / "odd.json"
+    odd.write_text(json.dumps({"a": {"mean": "abc", "ci95": 0}, "b": {"mean": None, "ci95": 0},
+                               "c": {"mean": 0.5, "ci95": [0.4, 0.6]}}))
+    tables.main(tables.Args(study="changes", file=str(odd), against=str(odd)))
+    assert capsys.readouterr().out.splitlines()[2:] == ["| c | 0.500 | 0.500 | +0.000 |"]
+    deep = tmp_path / "deep.json"
+    deep.write_text('{"a": ' * 900 + "1" + "}" * 900)
+    line = refused(capsys, tables.main, tables.Args(study="changes", file=str(deep), against=str(odd)))
+    assert line == f"tables.py: error: {str(deep)!r} or {str(odd)!r} is not a results file (nested too deeply)"

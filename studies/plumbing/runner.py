@@ -32,6 +32,7 @@ from runs import parse, training_code, write_atomically  # noqa: E402
 STARTED = "study_command.json"  # in a run folder: the command that started the run, and its training code id
 FINISHED = "finished.json"  # in a run folder: written once its command exited 0 (code id, seconds, resumed)
 EQUIVALENT = ROOT / "benchmarks" / "equivalent.json"
+RUNNER_FLAGS = ("resume", "eval", "overwrite")  # rest.py's flags of what to do with a run folder: the runner's
 MAX_JSON_BYTES = 2**28  # a results file or a run folder's JSON file: the largest results file is under 1 MB
 
 
@@ -407,12 +408,23 @@ def check(study, jobs, options):
         refuse(f"{script}: error: {twice.name} is given twice (one run folder, {twice.run_dir}); give each value once")
     import rest
     for job in jobs:
+        parts = Path(job.run_dir).parts
+        if parts[:1] != ("runs",) or len(parts) < 2 or ".." in parts:  # the runner empties it before a run starts
+            refuse(f"{script}: error: {job.name}'s run folder {job.run_dir!r} is not inside runs/")
         named = [word[2:].split("=")[0] for word in job.command[1:] if word.startswith("--")]
         again = next((name for name in named if named.count(name) > 1), None)
         if again:
             refuse(f"{script}: error: --{again} is set by the study itself; it cannot be given again in --rest-args")
+        own = next((name for name in named if name in RUNNER_FLAGS), None)
+        if own:
+            refuse(f"{script}: error: --{own} in --rest-args: the runner starts and resumes the study's runs itself "
+                   "(--skip-existing goes on from a stopped run's checkpoint)")
         if Path(job.command[0]).name == "rest.py":  # its values checked as rest.py checks them, in one line
-            rest.resolve_args(parse(rest.Args, job.command[1:]))
+            args = parse(rest.Args, job.command[1:])
+            if os.path.normpath(os.path.join(args.runs_dir, args.run_name or "")) != os.path.normpath(job.run_dir):
+                refuse(f"{script}: error: --runs-dir or --run-name in --rest-args: the study places its runs itself "
+                       f"({job.name} in {job.run_dir})")
+            rest.resolve_args(args)
 
 
 def run(study, jobs, options):
