@@ -21,6 +21,7 @@ import numpy as np
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 import runs  # noqa: E402
+from studies.plumbing.runner import rest_flags  # noqa: E402
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
@@ -34,18 +35,22 @@ class Options:
 def timed(flags, folder, native):
     env = {**os.environ, "REST_NATIVE_CODE_PATHS": "1" if native else "0"}
     started = time.perf_counter()
-    subprocess.run([sys.executable, os.path.join(ROOT, "rest.py"), *shlex.split(flags), "--runs-dir", folder,
-                    "--run-name", f"{'native' if native else 'fixed'}-{time.monotonic_ns()}"], check=True, env=env,
-                   stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    done = subprocess.run([sys.executable, os.path.join(ROOT, "rest.py"), *flags, "--runs-dir", folder,
+                           "--run-name", f"{'native' if native else 'fixed'}-{time.monotonic_ns()}"], env=env,
+                          stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    if done.returncode != 0:
+        runs.fail(f"the run of --flags {shlex.join(flags)!r} failed: {(done.stderr.strip().splitlines() or ['?'])[-1]}")
     return time.perf_counter() - started
 
 
 if __name__ == "__main__":
     options = runs.parse(Options, sys.argv[1:], description=__doc__)
-    ratios = []
+    if options.repeats < 1:
+        runs.fail(f"--repeats {options.repeats} must be at least 1")
+    flags, ratios = rest_flags(options.flags, "--flags"), []
     with tempfile.TemporaryDirectory() as folder:
         for pair in range(options.repeats):
-            fixed, native = timed(options.flags, folder, False), timed(options.flags, folder, True)
+            fixed, native = timed(flags, folder, False), timed(flags, folder, True)
             ratios.append(fixed / native)
             print(f"pair {pair + 1}: fixed {fixed:.1f} s, native {native:.1f} s, ratio {ratios[-1]:.3f}", flush=True)
     print(f"{options.flags}: fixed / native wall time {np.median(ratios):.3f} (median of {len(ratios)}; "

@@ -35,6 +35,7 @@ import tyro
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, ROOT)
 import runs  # noqa: E402
+from studies.plumbing.runner import flags_of, rest_flags  # noqa: E402
 RECORD = os.path.join(ROOT, "benchmarks", "equivalent.json")
 
 # One run in a child process: train with the version in argv[1] (its own command line), then save the
@@ -132,6 +133,9 @@ def main(options):
     baseline_flags = options.baseline_flags or options.flags
     if len(baseline_flags) != len(options.flags):
         runs.fail("give --baseline-flags once per --flags, or not at all")
+    for flags, old_flags in zip(options.flags, baseline_flags):  # before any training: a bad one in one line
+        rest_flags(flags, "--flags")
+        flags_of(old_flags, "--baseline-flags")  # its values are the baseline's rest.py's
     known = subprocess.run(["git", "-C", ROOT, "rev-parse", "--verify", "--quiet", f"{options.baseline}^{{commit}}"],
                            capture_output=True)
     if known.returncode != 0:

@@ -44,9 +44,11 @@ def run(envs, actions):
 
 
 def main(args):
-    if args.maze not in MAZES or min(args.num_envs, args.repeats) < 1 or args.steps < 10:
-        fail(f"--maze {args.maze!r} must be one of {', '.join(MAZES)}; --num-envs {args.num_envs} and --repeats "
-             f"{args.repeats} at least 1, --steps {args.steps} at least 10")
+    if args.maze not in MAZES or min(args.num_envs, args.repeats) < 1 or args.steps < 10 or args.num_envs > 4096 \
+            or args.steps * args.num_envs > 10**8:  # the actions: 8 bytes an env step, at most 800 MB
+        fail(f"--maze {args.maze!r} must be one of {', '.join(MAZES)}; --num-envs {args.num_envs} in [1, 4096], "
+             f"--repeats {args.repeats} at least 1, --steps {args.steps} at least 10 and --steps x --num-envs at "
+             "most 10^8")
     os.sched_setaffinity(0, {min(os.sched_getaffinity(0))})
     actions = np.random.default_rng(0).uniform(-0.1, 0.1, (args.steps, args.num_envs, 2)).astype(np.float32)
     batched = PointMazeVectorEnv(args.num_envs, args.maze)

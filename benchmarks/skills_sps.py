@@ -45,7 +45,7 @@ import numpy as np  # noqa: E402
 
 import rest  # noqa: E402
 import runs  # noqa: E402
-from runs import training_code  # noqa: E402
+from runs import parse, training_code  # noqa: E402
 
 BATCH = rest.PRESETS["maze"]["num_envs"] * rest.PRESETS["maze"]["num_steps"]  # env steps of one PPO iteration
 ENV_ID = "DoorMaze-v0"
@@ -101,8 +101,12 @@ def main(options):
     if unknown or not options.algos:
         fail(f"--algos {' '.join(unknown) or '(none given)'}: each must be a row of rest.ALGORITHMS that takes N: "
              f"{', '.join(takes_n)}")
-    if min(options.num_skills_list) < 2 or options.iterations_per_skill < 1 or options.repeats < 1:
-        fail("every N must be at least 2, --iterations-per-skill and --repeats at least 1")
+    if not options.num_skills_list or min(options.num_skills_list) < 2 or options.iterations_per_skill < 1 \
+            or options.repeats < 1:
+        fail("--num-skills-list needs values, every N at least 2; --iterations-per-skill and --repeats at least 1")
+    for n in options.num_skills_list:  # an N this rest.py refuses is refused before any run
+        for algo in options.algos:
+            rest.resolve_args(parse(rest.Args, ["--env-id", ENV_ID, "--algo", algo, "--num-skills", str(n)]))
     ns, algos, labels = options.num_skills_list, options.algos, {a: rest.ALGORITHMS[a].label for a in options.algos}
     reference = 10 if 10 in ns else min(ns)
     print(f"{ENV_ID}, {options.iterations_per_skill} PPO iterations per skill, {options.repeats} repeats; env steps "

@@ -45,8 +45,8 @@ import rest  # noqa: E402
 import runs  # noqa: E402  (before numpy and torch, as in `python rest.py`)
 import numpy as np  # noqa: E402
 import torch  # noqa: E402
-import tyro  # noqa: E402
-from runs import unset  # noqa: E402
+from runs import parse, unset  # noqa: E402
+from studies.plumbing.runner import flags_of  # noqa: E402
 
 # One timed run in a process of its own: the rest.py of the tree in argv[1] with its own command line (argv[2:]).
 # Prints, as its last line, the run's env steps, the wall seconds of main(), the seconds of its evaluations in them,
@@ -233,12 +233,13 @@ class _ErrorOf(torch.nn.Module):
 def main(options):
     flags = shlex.join(["--env-id", options.env_id, "--algo", options.algo, "--num-skills", str(options.num_skills),
                         "--total-timesteps", str(options.total_timesteps), "--seed", str(options.seed),
-                        *shlex.split(options.flags)])
+                        *flags_of(options.flags, "--flags")])
+    flags_of(options.baseline_flags or "", "--baseline-flags")  # quoting only: its values are the baseline's
     with tempfile.TemporaryDirectory() as work:
         tree = baseline_tree(options.baseline, work) if options.baseline else None  # a bad revision fails first
         with tempfile.TemporaryDirectory() as runs:
-            args = tyro.cli(rest.Args, args=[*shlex.split(flags), "--runs-dir", runs, "--run-name", "run",
-                                             "--eval-every-rounds", "1000000"])
+            args = parse(rest.Args, [*shlex.split(flags), "--runs-dir", runs, "--run-name", "run",
+                                     "--eval-every-rounds", "1000000"])
             label = rest.algorithm(rest.resolve_args(args)).label  # an unknown --algo fails here, in one line
             print(f"{label} on {options.env_id}, {options.total_timesteps:,} env steps: {flags}", flush=True)
             warm_up()

@@ -150,7 +150,11 @@ def test_record_appends_every_link_while_the_baseline_tree_is_there(tmp_path, mo
 
 @pytest.mark.parametrize("command", [["maze_step.py", "--num-envs", "0"], ["maze_step.py", "--repeats", "0"],
                                      ["maze_step.py", "--maze", "NoSuchMaze"], ["maze_step.py", "--steps", "x"],
-                                     ["equivalence.py", "--baseline", "no-such-revision", "--flags=--env-id DoorMaze-v0"]])
+                                     ["maze_step.py", "--num-envs", "1000000000"],
+                                     ["equivalence.py", "--baseline", "no-such-revision", "--flags=--env-id DoorMaze-v0"],
+                                     ["equivalence.py", "--flags", "'", "--baseline", "HEAD"],
+                                     ["train_sps.py", "--flags", "'"], ["code_paths_sps.py", "--repeats", "0"],
+                                     ["skills_sps.py", "--num-skills-list", "2000", "--algos", "rest"]])
 def test_a_benchmark_refuses_a_bad_value_in_one_line(command, tmp_path):
     """A bad value stops a benchmark at once with one line naming it and exit status 2, never a traceback."""
     done = subprocess.run([sys.executable, os.path.join(ROOT, "benchmarks", command[0]), *command[1:]], cwd=tmp_path,

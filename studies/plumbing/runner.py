@@ -393,6 +393,14 @@ def flags_of(text, given="--rest-args"):
         refuse(f"{Path(sys.argv[0]).name}: error: {given} {text!r}: {error}")
 
 
+def rest_flags(text, given):
+    """flags_of(text), each value checked as this rest.py checks it (a benchmark's --flags), or one line naming it."""
+    import rest
+    flags = flags_of(text, given)
+    rest.resolve_args(parse(rest.Args, flags))
+    return flags
+
+
 def check(study, jobs, options):
     """Refuse, in one line, a study whose runs cannot be right, before any starts: no runs, two runs in one folder (a
     value given twice), a further flag that sets what the study sets itself, a rest.py value out of its range."""
