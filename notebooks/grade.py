@@ -18,6 +18,7 @@ import os
 import secrets
 import sys
 import tempfile
+import warnings
 from pathlib import Path
 
 import nbformat
@@ -250,12 +251,27 @@ def grader_cell(mark, source):
         f"    del grade_error\n")
 
 
+def refuse(line):
+    """A file that is not a course notebook: one line on stderr naming it, exit status 2 (as rest.py refuses a value)."""
+    print(f"grade.py: error: {line}", file=sys.stderr)
+    raise SystemExit(2)
+
+
 def grade(path, budget="small"):
     """Run the notebook at `path` with its grader checks; returns [(part, mark 0 or 1, what the check said)]."""
-    notebook = nbformat.read(path, as_version=4)
-    checks = CHECKS.get(title(notebook))
+    if os.path.isfile(path) and os.path.getsize(path) > 2**28:  # a course notebook with its outputs: a few MB
+        refuse(f"{str(path)!r} is larger than 256 MB: not a course notebook")
+    if os.path.exists(path) and not os.path.isfile(path):  # a FIFO or a device would never end
+        refuse(f"{str(path)!r} is not a regular file")
+    try:
+        with warnings.catch_warnings():  # an older notebook's cells without ids: nbformat adds them, no more
+            warnings.simplefilter("ignore")
+            notebook = nbformat.read(path, as_version=4)
+        checks = CHECKS.get(title(notebook))
+    except (OSError, ValueError, KeyError, TypeError, AttributeError, IndexError) as error:  # NotJSONError: ValueError
+        refuse(f"{str(path)!r} is not a notebook that can be read ({type(error).__name__}: {error})")
     if checks is None:
-        raise SystemExit(f"{path}: not one of the course notebooks (its title is {title(notebook)!r})")
+        refuse(f"{str(path)!r} is not one of the course notebooks (its title is {title(notebook)!r})")
     mark = f"@@grade-{secrets.token_hex(8)}"
     cells, placed, graders = [], set(), {}
     for cell in notebook.cells:

@@ -14,6 +14,7 @@ parallel, in states) to results/tabular_study.png and the figures to results/tab
 """
 
 import itertools
+import math
 import sys
 import time
 from dataclasses import asdict, dataclass
@@ -116,7 +117,8 @@ class Args:
 
 def main(args):
     bad = [f"--{name.replace('_', '-')} {value} (must be {rule})" for name, value, rule, ok in (
-        ("worlds", args.worlds, "at least 1", args.worlds >= 1), ("alpha", args.alpha, "positive", args.alpha > 0),
+        ("worlds", args.worlds, "at least 1", args.worlds >= 1),
+        ("alpha", args.alpha, "positive and finite", 0 < args.alpha < math.inf),
         ("max_rounds", args.max_rounds, "at least 1", args.max_rounds >= 1),
         ("seed", args.seed, "at least 0", args.seed >= 0)) if not ok]
     if bad:

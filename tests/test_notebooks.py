@@ -11,6 +11,7 @@ import functools
 import math
 import os
 import re
+import subprocess
 import sys
 import tempfile
 from decimal import ROUND_HALF_UP, Decimal
@@ -19,6 +20,8 @@ from pathlib import Path
 import nbformat
 import pytest
 from nbclient import NotebookClient
+
+from cli import refused_cli
 
 ROOT = Path(__file__).resolve().parents[1]
 NOTEBOOKS = sorted((ROOT / "notebooks").glob("*.ipynb"))  # the student versions
@@ -406,3 +409,23 @@ def test_the_notebook_runs_on_the_fixed_code_paths(path):
         others = [first.index(f"import {name}") for name in ("numpy", "matplotlib", "torch") if f"import {name}" in first]
         assert others and first.index("import code_paths") < min(others)
         assert not any("code paths are not the fixed" in text for text in texts(notebook))
+
+
+@pytest.mark.parametrize("content, named", [
+    (None, "is not a notebook that can be read (FileNotFoundError"),
+    ("hello {", "is not a notebook that can be read (NotJSONError"),
+    (nbformat.writes(nbformat.v4.new_notebook(cells=[nbformat.v4.new_markdown_cell("# Another notebook")])),
+     "is not one of the course notebooks (its title is '# Another notebook')"),
+    ("fifo", "is not a regular file"),
+], ids=["missing", "not JSON", "another notebook", "a FIFO"])
+def test_the_grader_refuses_a_file_that_is_no_course_notebook_in_one_line(tmp_path, content, named):
+    """python notebooks/grade.py on a file it cannot grade: one line naming the file, exit status 2, no traceback."""
+    path = tmp_path / "student.ipynb"
+    if content == "fifo":
+        os.mkfifo(path)
+    elif content is not None:
+        path.write_text(content)
+    done = subprocess.run([sys.executable, str(ROOT / "notebooks" / "grade.py"), str(path)], capture_output=True,
+                          text=True, timeout=120)
+    line = refused_cli(done)
+    assert line.startswith(f"grade.py: error: {str(path)!r} ") and named in line

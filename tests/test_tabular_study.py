@@ -6,6 +6,8 @@ import os
 import subprocess
 import sys
 
+import pytest
+
 from runs import git_blob
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -33,9 +35,10 @@ def test_a_small_study_records_every_family_and_the_code_that_computed_it(tmp_pa
     assert out.is_file()
 
 
-def test_a_bad_value_is_refused_in_one_line_naming_it(tmp_path):
-    ran = subprocess.run([sys.executable, SCRIPT, "--alpha", "0", "--out", str(tmp_path / "t.png")],
+@pytest.mark.parametrize("alpha", ["0", "inf"])
+def test_a_bad_value_is_refused_in_one_line_naming_it(tmp_path, alpha):
+    ran = subprocess.run([sys.executable, SCRIPT, "--alpha", alpha, "--out", str(tmp_path / "t.png")],
                          capture_output=True, text=True, timeout=120)
     assert ran.returncode == 2 and ran.stderr.strip().splitlines() == [
-        "tabular_study.py: error: --alpha 0.0 (must be positive)"]
+        f"tabular_study.py: error: --alpha {float(alpha)} (must be positive and finite)"]
     assert not (tmp_path / "t.json").exists()
