@@ -210,7 +210,15 @@ def maze_data(maze):
 
 def maze_for_run(path, saved=None):
     """The maze data a run on the file `path` uses: the file's; or, for a run that has its own (--eval, --resume:
-    `saved`), that one, noting in one line a file that is gone or changed since (it is never used then)."""
+    `saved`), that one, noting in one line a file that is gone or changed since (it is never used then). Saved data
+    is checked as a file's is (a checkpoint that no run wrote may hold anything), and only a maze file's run has it."""
+    if saved is not None:
+        try:
+            maze_of_data(saved)
+        except TypeError as error:  # not JSON data at all
+            raise ValueError(f"the run's maze: {error}") from None
+        if not path.endswith(".json"):
+            raise ValueError(f"{path} is a built-in env: only a maze file's run has a maze of its own")
     try:
         data = maze_data(load_maze(path))
     except ValueError:
@@ -552,12 +560,21 @@ class Args:
 
 
 def main(args):
+    def refuse(line):
+        print(f"mazes.py: error: {line}", file=sys.stderr)
+        raise SystemExit(2)
+    if not (2 <= args.num_skills <= 1000 and 1 <= args.rollouts <= 1000 and args.num_skills * args.rollouts <= 10**5):
+        refuse(f"--num-skills {args.num_skills} must be in [2, 1000] and --rollouts {args.rollouts} in [1, 1000], "
+               "at most 10^5 rollouts in all")
+    if not 0 <= args.bias <= 0.1:  # NaN too
+        refuse(f"--bias {args.bias} must be in [0, 0.1], the action box")
+    if not args.plot.endswith(".png") or not os.path.isdir(os.path.dirname(args.plot) or "."):
+        refuse(f"--plot {args.plot!r} must be a .png file in an existing folder")
     rng = np.random.default_rng(args.seed)
     try:
         layouts = list(MAZES.values()) + [load_maze(path) for path in args.maze_files]
     except ValueError as error:
-        print(f"mazes.py: error: --maze-files {error}", file=sys.stderr)
-        raise SystemExit(2) from None
+        refuse(f"--maze-files {error}")
     rows = -(-len(layouts) // 2)
     figure = Figure(figsize=(8, 4 * rows), layout="constrained")
     angles = 2 * np.pi * np.arange(args.num_skills) / args.num_skills
@@ -585,4 +602,5 @@ def main(args):
 
 
 if __name__ == "__main__":
-    main(tyro.cli(Args))
+    from runs import parse  # a bad flag in one line, as rest.py's
+    main(parse(Args, sys.argv[1:]))

@@ -165,11 +165,11 @@ def resolve_args(args):
     if args.algo not in ALGORITHMS:
         fail(f"--algo {args.algo!r} is none of ALGORITHMS: {', '.join(ALGORITHMS)}")
     row = ALGORITHMS[args.algo]
-    if args.env_id.endswith(".json"):
+    if args.env_id.endswith(".json") or args.maze is not None:  # a maze file's run, or a checkpoint's saved maze
         try:
             args.maze = mazes.maze_for_run(args.env_id, args.maze)
         except ValueError as error:
-            fail(f"--env-id {error}")
+            fail(f"--env-id {error}" if args.maze is None else f"the run's saved maze: {error}")
     label = args.maze["name"] if args.maze else args.env_id
     args.run_name = f"{label}__{args.algo}__{args.seed}" if args.run_name is None else args.run_name
     args.num_skills = row.num_skills or args.num_skills

@@ -16,6 +16,7 @@ import shutil
 import sys
 import typing
 import zipfile
+from pathlib import Path
 
 import numpy as np
 import torch
@@ -223,7 +224,7 @@ def restore_checkpoint(run_dir, payload, training, modules, optimizers, progress
             torch.set_rng_state(payload["rng"]["torch"])
             np.random.set_state((name, keys.numpy().astype(np.uint32), *rest))
             random.setstate(payload["rng"]["python"])
-    except (ValueError, RuntimeError, KeyError, TypeError, AttributeError) as error:
+    except (ValueError, RuntimeError, KeyError, TypeError, AttributeError, IndexError, OverflowError) as error:
         fail(f"the checkpoint in {run_dir!r} does not fit the networks of its own arguments "
              f"({str(error).splitlines()[0]})")
     for key, value in values.items():
@@ -237,8 +238,11 @@ def write_evaluation(run_dir, result, history):
     write_atomically(os.path.join(run_dir, "eval.json"), lambda f: f.write(text))
     if history:
         path = os.path.join(run_dir, "eval_history.jsonl")
-        lines = [line for line in (open(path).read().splitlines() if os.path.exists(path) else [])
-                 if json.loads(line)["env_steps"] < result["env_steps"]]
+        try:
+            lines = [line for line in (open(path).read().splitlines() if os.path.exists(path) else [])
+                     if json.loads(line)["env_steps"] < result["env_steps"]]
+        except (ValueError, KeyError, TypeError) as error:  # not what rest.py writes there
+            fail(f"{path!r} is not a run's evaluation history ({type(error).__name__}: {error}); move it away")
         lines.append(json.dumps(result, allow_nan=False))
         write_atomically(path, lambda f: f.write("".join(line + "\n" for line in lines).encode()))
 
@@ -251,8 +255,9 @@ def run_folder(runs_dir, run_name):
     if not run_name.isprintable() or max(len(part.encode()) for part in parts) > 255:
         fail(f"--run-name must be printable characters (no newline, tab or other control character), at most 255 "
              f"bytes a folder, got {run_name[:80]!r}" + ("..." if len(run_name) > 80 else ""))
-    outer = next((os.path.join(runs_dir, *parts[:k]) for k in range(len(parts))  # --runs-dir itself too
-                  if holds_run(os.path.join(runs_dir, *parts[:k]))), None)
+    above = [str(folder) for folder in reversed(Path(runs_dir).resolve().parents)]  # the folders --runs-dir is in
+    outer = next((folder for folder in above + [os.path.join(runs_dir, *parts[:k]) for k in range(len(parts))]
+                  if holds_run(folder)), None)  # --runs-dir itself too
     if outer:
         fail(f"--run-name {run_name!r} is inside the run {outer!r}, which --overwrite would delete; pick another")
     return os.path.join(runs_dir, run_name)

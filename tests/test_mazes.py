@@ -461,3 +461,19 @@ def test_cli_draws_all_four_mazes_and_prints_their_metrics(tmp_path, capsys):
     mazes.main(mazes.Args(plot=str(tmp_path / "mazes.png"), rollouts=2))
     printed = capsys.readouterr().out
     assert all(name in printed for name in MAZES) and (tmp_path / "mazes.png").stat().st_size > 0
+
+
+@pytest.mark.parametrize("argv, named", [
+    (["--num-skills", "0"], "--num-skills 0 must be in [2, 1000]"),
+    (["--rollouts", "1000000000000"], "--rollouts 1000000000000 in [1, 1000]"),
+    (["--bias", "nan"], "--bias nan must be in [0, 0.1]"),
+    (["--plot", "no-such-folder/mazes.png"], "--plot 'no-such-folder/mazes.png' must be a .png file"),
+    (["--num-skills", "abc"], "--num-skills"),
+], ids=["no skills", "rollouts beyond memory", "NaN bias", "no folder", "not a number"])
+def test_cli_refuses_a_bad_value_in_one_line_before_any_rollout(tmp_path, argv, named):
+    """`python mazes.py` with a value it cannot draw: one line naming it, exit status 2, no traceback, no figure."""
+    done = subprocess.run([sys.executable, str(Path(__file__).resolve().parents[1] / "mazes.py"), *argv], cwd=tmp_path,
+                          capture_output=True, text=True, timeout=120)
+    assert done.returncode == 2 and "Traceback" not in done.stderr, done.stderr
+    [line] = done.stderr.strip().splitlines()
+    assert line.startswith("mazes.py: error:") and named in line and list(tmp_path.iterdir()) == []

@@ -91,6 +91,53 @@ def test_a_checkpoint_value_of_the_wrong_type_is_refused_in_one_line_naming_it(t
     assert named in refused(capsys, rest.main, rest.Args(eval=folder))
 
 
+def numpy_state(length=None, position=None):
+    """A change to a checkpoint's numpy random state: its keys cut to `length`, or its position `position`."""
+    def change(payload):
+        name, keys, at, *rest = payload["rng"]["numpy"]
+        payload["rng"]["numpy"] = (name, keys[:length], at if position is None else position, *rest)
+    return change
+
+
+@pytest.mark.parametrize("command, change, named", [
+    ("eval", lambda payload: payload["args"].__setitem__("maze", {"name": "mine", "walls": [[0.5, 0, 0.5, 0.4]],
+                                                                  "start": [0.25, 0.5], "horizon": 50}),
+     "the run's saved maze: DoorMaze-v0 is a built-in env: only a maze file's run has a maze of its own"),
+    ("eval", lambda payload: payload["args"].__setitem__("maze", {"walls": []}),
+     "the run's saved maze: the run's maze: missing key 'name'"),
+    ("eval", lambda payload: payload["args"].__setitem__("maze", {"name": "m", "walls": [[0.5, 0, 0.5, float("nan")]],
+                                                                  "start": [0.2, 0.2], "horizon": 50}),
+     "the run's saved maze"),
+    ("resume", numpy_state(length=3), "does not fit the networks of its own arguments (index 3 is out of bounds"),
+    ("resume", numpy_state(position=2**70), "does not fit the networks of its own arguments (Python int too large"),
+], ids=["a maze on a built-in env", "a maze lacking a key", "a maze with NaN", "numpy's state cut short",
+        "numpy's position too large"])
+def test_a_crafted_checkpoint_is_refused_in_one_line_naming_what_is_wrong(tmp_path, trained, capsys, command,
+                                                                         change, named):
+    """A checkpoint whose saved maze or random state no run writes is refused in one line, never a traceback."""
+    folder = altered_copy(trained, tmp_path, "crafted", change)
+    assert named in refused(capsys, rest.main, rest.Args(**{command: folder}))
+
+
+def test_a_resumed_run_whose_evaluation_history_is_not_one_stops_in_one_line(tmp_path, trained, capsys):
+    """eval_history.jsonl with a line rest.py never writes: the resumed run's first evaluation names the file."""
+    folder = altered_copy(trained, tmp_path, "history", lambda payload: payload["progress"].__setitem__("round", 0))
+    with open(os.path.join(folder, "eval_history.jsonl"), "a") as f:
+        f.write("garbage\n")
+    line = refused(capsys, rest.main, rest.Args(resume=folder))
+    assert line.split(": error: ")[1].startswith(f"{os.path.join(folder, 'eval_history.jsonl')!r} is not a run's "
+                                                 "evaluation history (JSONDecodeError")
+
+
+def test_a_run_folder_inside_another_run_is_refused_through_runs_dir_too(tmp_path, trained, capsys):
+    """--runs-dir inside a run folder is refused as --run-name inside one is: --overwrite would delete both."""
+    line = refused(capsys, rest.main, rest.Args(env_id="GridWorld2x2-v0", num_skills=2,
+                                               runs_dir=os.path.join(trained, "sub"), run_name="x"))
+    assert line.split(": error: ")[1] == f"--run-name 'x' is inside the run {trained!r}, which --overwrite would " \
+                                         "delete; pick another"
+    assert not os.path.exists(os.path.join(trained, "sub"))
+
+
 def test_a_checkpoint_with_compressed_records_is_refused_before_it_is_unpacked(tmp_path, trained, capsys):
     """A compressed record could unpack to far more memory than its file: torch never writes one, so it is refused."""
     import zipfile
