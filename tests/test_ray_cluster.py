@@ -96,19 +96,21 @@ def test_the_test_cluster_is_two_nodes_on_loopback_addresses(cluster):
 
 @pytest.fixture(scope="module")
 def navigation_on_ray(cluster, tmp_path_factory):
-    """NAVIGATION's study on the cluster with a third run, DADS, whose rest.py exits 2 (it is told to resume a run
-    that is not there, which only rest.py itself can find out, once it runs): (its
-    folder, the study's exit status, stdout, stderr). A test that runs more in the folder copies it first."""
+    """NAVIGATION's study on the cluster with a third run, DADS, whose process exits 2 once it runs on its node (its
+    script refuses, as rest.py refuses what only it can find out, e.g. a disk that is full): (its folder, the study's
+    exit status, stdout, stderr). A test that runs more in the folder copies it first."""
     folder = tmp_path_factory.mktemp("navigation_on_ray")
+    refusing = tmp_path_factory.mktemp("refusing") / "rest.py"
+    refusing.write_text('import sys\nprint("rest.py: error: refused on its node", file=sys.stderr)\nsys.exit(2)\n')
     out, err = io.StringIO(), io.StringIO()
     with pytest.MonkeyPatch.context() as patch, contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
         patch.chdir(folder)
         job = navigation.job
 
-        def failing(maze, algo, seed, args, env_id=None):  # DADS's rest.py is told to resume a missing run
+        def failing(maze, algo, seed, args, env_id=None):  # DADS's command: a script that exits 2 where it runs
             made = job(maze, algo, seed, args, env_id)
             if algo == "dads":
-                made.command += ["--resume", "no-such-run"]
+                made.command[0] = str(refusing)
             return made
         patch.setattr(navigation, "job", failing)
         with pytest.raises(SystemExit) as exit_status:
@@ -184,7 +186,8 @@ def test_a_run_that_fails_on_a_worker_is_named_and_rerun_with_skip_existing(clus
         report = json.load(f)
     assert report["failed"] == [dict(maze="DoorMaze", algo="dads", seed=1)]
     assert [run["algo"] for run in report["runs"]] == ["rest", "diayn"]
-    assert "no-such-run" in Path(navigation.run_dir("DoorMaze", "dads", 1), "stdout.log").read_text()
+    log = Path(navigation.run_dir("DoorMaze", "dads", 1), "stdout.log").read_text()
+    assert "rest.py: error: refused on its node" in log
 
     navigation.main(navigation_args(cluster, algos=("rest", "diayn", "dads"),
                                     skip_existing=True))
