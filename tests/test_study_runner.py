@@ -273,7 +273,7 @@ def test_a_study_whose_runs_cannot_be_right_is_refused_in_one_line_before_anythi
     assert list(tmp_path.iterdir()) == []
 
 
-@pytest.mark.parametrize("folder", ["../victim/DoorMaze/rest/1", "/tmp/victim/1", "runs/../../victim/1", "runs"])
+@pytest.mark.parametrize("folder", ["../victim/DoorMaze/rest/1", "/elsewhere/victim/1", "runs/../../victim/1", "runs"])
 def test_a_job_whose_run_folder_is_not_inside_runs_is_refused_and_nothing_is_emptied(tmp_path, monkeypatch, capsys,
                                                                                        folder):
     """The runner empties a run's folder before the run starts afresh, so it refuses, before any, a job whose folder
